@@ -1,0 +1,134 @@
+"""Forcing laws for the torque M_e(t) on link 1 [N m].
+
+* ``NoForcing``: M_e = 0.
+* ``SquareWave`` (eq. 4): M_e = q if (omega t + phi0) mod 2 pi <= 2 pi alpha, else -q.
+* ``SineForcing``: M_e = q sin(omega t + phi0) (harmonic forcing, Fig. 3 of the paper).
+* ``RecordedForcing``: M_e = q u(t) with u a recorded control signal in {-1, 0, 1},
+  held constant from each sample to the next (zero-order hold).
+
+Piecewise-constant laws report their switching instants so that integrators restart
+exactly there and the discontinuity costs no accuracy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .chain import Array
+
+
+class Forcing:
+    """Base: a torque law on link 1. ``value(t)`` [N m]; ``switch_times(t0, t1)`` [s]."""
+
+    #: 0 = piecewise constant between switches, 1 = sine (see analytic.dynamics)
+    kind: int = 0
+
+    def value(self, t: float) -> float:
+        raise NotImplementedError
+
+    def control(self, t: float) -> float:
+        """The control signal u(t) in {-1, 0, 1} that a rig would record."""
+        return float(np.sign(self.value(t)))
+
+    def switch_times(self, t0: float, t1: float) -> Array:
+        """Instants in the open interval (t0, t1) where the law jumps."""
+        return np.empty(0)
+
+    def segment_value(self, t0: float, t1: float) -> float:
+        """The constant value on a segment without switches (midpoint evaluation)."""
+        return self.value(0.5 * (t0 + t1))
+
+    def sine_parameters(self) -> tuple[float, float, float]:
+        """(q, omega, phi0) of an added sine term; zeros for piecewise-constant laws."""
+        return (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class NoForcing(Forcing):
+    def value(self, t: float) -> float:
+        return 0.0
+
+    def control(self, t: float) -> float:
+        return 0.0
+
+
+@dataclass(frozen=True)
+class SquareWave(Forcing):
+    """Eq. 4: amplitude_nm q [N m], omega_rad_s [rad/s], phase_rad phi0 [rad], duty alpha in (0, 1)."""
+
+    amplitude_nm: float
+    omega_rad_s: float
+    phase_rad: float = 0.0
+    duty: float = 0.5
+
+    @property
+    def period_s(self) -> float:
+        return 2.0 * math.pi / self.omega_rad_s
+
+    def value(self, t: float) -> float:
+        th = (self.omega_rad_s * t + self.phase_rad) % (2.0 * math.pi)
+        return self.amplitude_nm if th <= 2.0 * math.pi * self.duty else -self.amplitude_nm
+
+    def switch_times(self, t0: float, t1: float) -> Array:
+        # jumps where omega t + phi0 = 2 pi (k + alpha) (to -q) and 2 pi k (to +q)
+        w, p = self.omega_rad_s, self.phase_rad
+        out = []
+        for offset in (self.duty, 0.0):
+            k0 = math.floor((w * t0 + p) / (2 * math.pi) - offset)
+            k = k0
+            while True:
+                ts = (2 * math.pi * (k + offset) - p) / w
+                if ts >= t1:
+                    break
+                if ts > t0:
+                    out.append(ts)
+                k += 1
+        return np.array(sorted(out))
+
+
+@dataclass(frozen=True)
+class SineForcing(Forcing):
+    """M_e = amplitude_nm sin(omega_rad_s t + phase_rad) [N m]."""
+
+    amplitude_nm: float
+    omega_rad_s: float
+    phase_rad: float = 0.0
+    kind: int = 1
+
+    @property
+    def period_s(self) -> float:
+        return 2.0 * math.pi / self.omega_rad_s
+
+    def value(self, t: float) -> float:
+        return self.amplitude_nm * math.sin(self.omega_rad_s * t + self.phase_rad)
+
+    def segment_value(self, t0: float, t1: float) -> float:
+        return 0.0
+
+    def sine_parameters(self) -> tuple[float, float, float]:
+        return (self.amplitude_nm, self.omega_rad_s, self.phase_rad)
+
+
+@dataclass(frozen=True)
+class RecordedForcing(Forcing):
+    """M_e = amplitude_nm * u_k on [t_k, t_{k+1}) (zero-order hold of a recorded signal)."""
+
+    t_s: Array
+    u: Array
+    amplitude_nm: float
+
+    def _index(self, t: float) -> int:
+        return int(np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, self.t_s.size - 1))
+
+    def control(self, t: float) -> float:
+        return float(self.u[self._index(t)])
+
+    def value(self, t: float) -> float:
+        return self.amplitude_nm * self.control(t)
+
+    def switch_times(self, t0: float, t1: float) -> Array:
+        jumps = self.t_s[1:][np.diff(self.u) != 0]
+        return jumps[(jumps > t0) & (jumps < t1)]

@@ -1,0 +1,1 @@
+"""mbs-pendulum: physical pendulum chains with dry friction and impacts."""
