@@ -1,0 +1,91 @@
+"""The three views of one model, compared: Pinocchio vs closed form, Exudyn vs analytic."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from analytic import integrate, physical_from_lumped
+
+from .config import ChainConfig
+
+
+@dataclass
+class CrossCheck:
+    """Result of ``crosscheck``: relative errors of Pinocchio's terms, trajectory difference [rad]."""
+
+    name: str
+    n_links: int
+    pinocchio_max_rel_error: dict[str, float]
+    n_states: int
+    exudyn_vs_analytic_max_abs_rad: float
+    exudyn_vs_analytic_max_abs_rad_s: float
+    horizon_s: float
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "config": self.name,
+            "n_links": self.n_links,
+            "pinocchio_max_rel_error": self.pinocchio_max_rel_error,
+            "pinocchio_n_states": self.n_states,
+            "exudyn_vs_analytic_max_abs_rad": self.exudyn_vs_analytic_max_abs_rad,
+            "exudyn_vs_analytic_max_abs_rad_s": self.exudyn_vs_analytic_max_abs_rad_s,
+            "horizon_s": self.horizon_s,
+            "seconds": self.seconds,
+        }
+
+    def table(self) -> str:
+        p = self.pinocchio_max_rel_error
+        rows = [
+            ("view pair", "quantity", "max error"),
+            ("Pinocchio vs closed form", f"mass matrix ({self.n_states} states)", f"{p['mass_matrix']:.3e} (rel)"),
+            ("Pinocchio vs closed form", "Coriolis matrix", f"{p['coriolis']:.3e} (rel)"),
+            ("Pinocchio vs closed form", "gravity vector", f"{p['gravity']:.3e} (rel)"),
+            ("Exudyn vs analytic", f"angles over {self.horizon_s:g} s", f"{self.exudyn_vs_analytic_max_abs_rad:.3e} rad"),
+            ("Exudyn vs analytic", "angular velocities", f"{self.exudyn_vs_analytic_max_abs_rad_s:.3e} rad/s"),
+        ]
+        w = [max(len(r[i]) for r in rows) for i in range(3)]
+        lines = [f"crosscheck: {self.name} ({self.n_links} links)"]
+        for k, r in enumerate(rows):
+            lines.append("  ".join(c.ljust(w[i]) for i, c in enumerate(r)))
+            if k == 0:
+                lines.append("  ".join("-" * w[i] for i in range(3)))
+        return "\n".join(lines)
+
+
+def crosscheck(config: ChainConfig, n_states: int = 1000, seed: int = 0,
+               reference_rtol: float = 1e-12, reference_atol: float = 1e-14) -> CrossCheck:
+    """Run all three views on one config.
+
+    Pinocchio's mass, Coriolis and gravity terms (mapped to absolute angles) are compared
+    with the closed form at ``n_states`` random states; the Exudyn run over the config's time
+    span is compared with the analytic integrator at a tight tolerance.
+    """
+    from .exudyn_model import ExudynChain
+    from .pinocchio_model import compare_with_closed_form
+
+    physical = config.physical or physical_from_lumped(config.model.lumped)
+    seconds: dict[str, float] = {}
+    t0 = time.perf_counter()
+    pin_err = compare_with_closed_form(physical, n_states=n_states, seed=seed)
+    seconds["pinocchio"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ref = integrate(config.model, config.x0, config.t_eval, rtol=reference_rtol, atol=reference_atol)
+    seconds["analytic"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ex = ExudynChain(config.model, physical, rtol=config.rtol).simulate(config.x0, config.t_eval)
+    seconds["exudyn"] = time.perf_counter() - t0
+    return CrossCheck(
+        name=config.name,
+        n_links=config.n_links,
+        pinocchio_max_rel_error={k: float(pin_err[k]) for k in ("mass_matrix", "coriolis", "gravity")},
+        n_states=int(pin_err.get("n_states", n_states)),
+        exudyn_vs_analytic_max_abs_rad=float(np.max(np.abs(ex.psi - ref.psi))),
+        exudyn_vs_analytic_max_abs_rad_s=float(np.max(np.abs(ex.omega - ref.omega))),
+        horizon_s=float(config.t_eval[-1] - config.t_eval[0]),
+        seconds=seconds,
+    )
