@@ -223,17 +223,7 @@ def physical_from_lumped(
         return s, J
 
     if mass_kg is None:
-        from scipy.optimize import minimize
-
-        def cost(logm: Array) -> float:
-            m = np.exp(logm)
-            s, J = members(m)
-            return -float(np.min(np.minimum(J, m * s * np.abs(s)) / B))
-
-        # start: each link's mass such that a point mass at its own "radius of gyration"
-        x0 = np.log(np.maximum(a**2 / B, 1e-6) * 2.0)
-        best = minimize(cost, x0, method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-14, "maxiter": 20000})
-        m = np.exp(best.x)
+        m = _balanced_masses(a, B, np.where(np.isnan(ell), 0.0, ell), members)
     else:
         m = _vec(mass_kg)
     s, J = members(m)
@@ -244,6 +234,42 @@ def physical_from_lumped(
     if np.isnan(ell[-1]):
         ell[-1] = 2.0 * s[-1] if last_length_m is None else float(last_length_m)
     return PhysicalChain(m, s, J, ell, lumped.gravity_mps2)
+
+
+def _balanced_masses(a: Array, B: Array, ell: Array, members) -> Array:
+    """Masses maximising tau = min_i min(J_i, m_i s_i |s_i|)/B_i (see physical_from_lumped).
+
+    Start: backward greedy, each link split evenly, J_i = m_i s_i^2 = (B_i - t_i l_i^2)/2;
+    then SLSQP on (log m, tau) with the smooth constraints J_i/B_i >= tau, m_i s_i|s_i|/B_i >= tau.
+    """
+    from scipy.optimize import minimize
+
+    n = a.size
+
+    def score(m: Array) -> float:
+        s, J = members(m)
+        return float(np.min(np.minimum(J, m * s * np.abs(s)) / B))
+
+    m0 = np.empty(n)
+    t = 0.0
+    for i in range(n - 1, -1, -1):
+        b = a[i] - t * ell[i]
+        room = B[i] - t * ell[i] ** 2
+        m0[i] = 2.0 * b * b / room if room > 0 and b != 0 else max(a[i] ** 2 / B[i], 1e-6)
+        t += m0[i]
+
+    def cons(z: Array) -> Array:
+        m = np.exp(z[:n])
+        s, J = members(m)
+        return np.concatenate([J / B - z[n], m * s * np.abs(s) / B - z[n]])
+
+    z0 = np.append(np.log(m0), min(score(m0), 0.5))
+    best = m0
+    sol = minimize(lambda z: -z[n], z0, method="SLSQP", constraints=[{"type": "ineq", "fun": cons}],
+                   options={"maxiter": 500, "ftol": 1e-12})
+    if np.all(np.isfinite(sol.x)) and score(np.exp(sol.x[:n])) > score(best):
+        best = np.exp(sol.x[:n])
+    return best
 
 
 def mass_matrix(K: Array, psi: Array) -> Array:

@@ -169,7 +169,7 @@ class SimulationSpec(_Strict):
     @model_validator(mode="after")
     def _span(self) -> "SimulationSpec":
         if self.t_end_s <= self.t_start_s:
-            raise ValueError("t_end_s must be greater than t_start_s")
+            raise ValueError("t_end_s: must be greater than t_start_s")
         return self
 
 
@@ -220,9 +220,18 @@ def _loc(loc: tuple[Any, ...]) -> str:
 
 def _from_validation(exc: ValidationError, source: str | None) -> ConfigError:
     e = exc.errors()[0]
-    field = _loc(tuple(e["loc"]))
+    loc = tuple(e["loc"])
     msg = e["msg"]
-    if e["type"] == "extra_forbidden":
+    if e["type"] == "value_error":
+        # model validators raise "field: message" to point below the model they check
+        msg = msg.removeprefix("Value error, ")
+        head, sep, tail = msg.partition(": ")
+        if sep and head.isidentifier():
+            loc, msg = loc + (head,), tail
+    field = _loc(loc)
+    if e["type"] == "value_error":
+        pass
+    elif e["type"] == "extra_forbidden":
         msg = "unknown key"
     elif e["type"] == "missing":
         msg = "missing required field"
