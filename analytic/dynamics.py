@@ -5,14 +5,20 @@ State x = (psi, psi_dot) in R^{2n} [rad, rad/s]. With the closed-form matrices o
 
     psi_ddot = M(psi)^{-1} ( e_1 M_e(t) - S(psi) psi_dot^2 - D^T M_R(D psi_dot) - G(psi) ).
 
-Jacobian (alpha = psi_ddot, C = K o cos(dpsi), S = K o sin(dpsi)):
+Jacobian (alpha = psi_ddot, C = K o cos(dpsi), S = K o sin(dpsi), w = psi_dot):
 
-    d psi_ddot / d psi   = M^{-1} ( -diag(C w^2) + C diag(w^2) - diag(M_i cos psi_i)
-                                    - S diag(alpha) + diag(S alpha) )        (w = psi_dot)
-    d psi_ddot / d psi_dot = M^{-1} ( -2 S diag(psi_dot) - D^T diag(M_R'(D psi_dot)) D )
+    d psi_ddot / d psi     = M^{-1} ( -diag(C w^2) + C diag(w^2) - diag(M_i cos psi_i)
+                                      - S diag(alpha) + diag(S alpha) )
+    d psi_ddot / d psi_dot = M^{-1} ( -2 S diag(w) - D^T diag(M_R'(D w)) D )
     d psi_ddot / d t       = M^{-1} e_1 dM_e/dt
 
-The kernels are compiled with numba; ``ChainModel`` bundles the parameter arrays they take.
+The compiled kernels take the model as ONE flat parameter vector ``p`` (see
+``ChainModel.packed``) and scratch space as one flat ``work`` vector. The integrator uses
+the unrolled kernels of ``analytic._unrolled`` (written by ``analytic.codegen``); ``rhs_into_loops`` here is the loop form
+they are tested against, and ``chain_jacobian`` shares its force computation.
+
+Layout of p for n links: [n, K (n*n, row-major), M_g (n), T (n), eps (n), c (n),
+tau_const, q_sine, omega_sine, phi_sine]; M_e(t) = tau_const + q_sine sin(omega_sine t + phi_sine).
 """
 
 from __future__ import annotations
@@ -29,98 +35,155 @@ from .resistance import JointResistance
 TWO_OVER_PI = 2.0 / np.pi
 
 
-@nb.njit(cache=True)
-def _cholesky_solve(A: Array, b: Array) -> Array:
-    """Solve A x = b for symmetric positive definite A (in-place Cholesky on a copy)."""
-    n = b.size
-    L = np.zeros((n, n))
-    for j in range(n):
-        s = A[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        L[j, j] = np.sqrt(s)
-        for i in range(j + 1, n):
-            s = A[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-    y = np.empty(n)
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * y[k]
-        y[i] = s / L[i, i]
-    x = np.empty(n)
-    for i in range(n - 1, -1, -1):
-        s = y[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * x[k]
-        x[i] = s / L[i, i]
-    return x
+def packed_size(n: int) -> int:
+    return 1 + n * n + 4 * n + 4
 
 
-@nb.njit(cache=True)
-def _generalised_force(t, x, K, Mg, T, eps, c, force):
-    """Return (M(psi), r, C, S, slope) with M psi_ddot = r. ``force`` = (tau_const, q, omega, phi)."""
-    n = Mg.size
-    psi = x[:n]
-    om = x[n:]
-    Mm = np.empty((n, n))
-    C = np.empty((n, n))
-    S = np.empty((n, n))
+def work_size(n: int) -> int:
+    return 3 * n * n + 4 * n
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always", fastmath={"contract", "arcp"})
+def _generalised_force(t, x, p, work):
+    """Fill work with M(psi) | C | S | r | slope | cos psi | sin psi, where M psi_ddot = r.
+
+    C = K o cos(dpsi), S = K o sin(dpsi), slope = M_R'(w). Uses cos(a - b) = ca cb + sa sb
+    and sin(a - b) = sa cb - ca sb (n trigonometric pairs, not n^2).
+    """
+    n = int(p[0])
+    nn = n * n
+    oK = 1
+    oMg = oK + nn
+    oT = oMg + n
+    oE = oT + n
+    oC = oE + n
+    oF = oC + n
+    wM, wC, wS = 0, nn, 2 * nn
+    wr = 3 * nn
+    wsl = wr + n
+    wcp = wsl + n
+    wsp = wcp + n
     for i in range(n):
-        for j in range(n):
-            d = psi[i] - psi[j]
-            cd = np.cos(d)
-            sd = np.sin(d)
-            C[i, j] = K[i, j] * cd
-            S[i, j] = K[i, j] * sd
-            Mm[i, j] = C[i, j]
-    r = np.empty(n)
+        work[wcp + i] = np.cos(x[i])
+        work[wsp + i] = np.sin(x[i])
     for i in range(n):
-        s = Mg[i] * np.sin(psi[i])
+        kii = p[oK + i * n + i]
+        work[wM + i * n + i] = kii
+        work[wC + i * n + i] = kii
+        work[wS + i * n + i] = 0.0
+        ci = work[wcp + i]
+        si = work[wsp + i]
+        for j in range(i + 1, n):
+            cj = work[wcp + j]
+            sj = work[wsp + j]
+            kij = p[oK + i * n + j]
+            cd = kij * (ci * cj + si * sj)
+            sd = kij * (si * cj - ci * sj)
+            work[wM + i * n + j] = cd
+            work[wM + j * n + i] = cd
+            work[wC + i * n + j] = cd
+            work[wC + j * n + i] = cd
+            work[wS + i * n + j] = sd
+            work[wS + j * n + i] = -sd
+    for i in range(n):
+        s = p[oMg + i] * work[wsp + i]
         for j in range(n):
-            s += S[i, j] * om[j] * om[j]
-        r[i] = -s
-    # joint resistance on relative velocities, mapped by D^T
-    slope = np.empty(n)
+            w = x[n + j]
+            s += work[wS + i * n + j] * w * w
+        work[wr + i] = -s
     prev = 0.0
-    mr_prev = 0.0
     for j in range(n):
-        w = om[j] - prev
-        prev = om[j]
-        ew = eps[j] * w
-        mr = T[j] * TWO_OVER_PI * np.arctan(ew) + c[j] * w
-        slope[j] = T[j] * TWO_OVER_PI * eps[j] / (1.0 + ew * ew) + c[j]
-        r[j] -= mr
+        w = x[n + j] - prev
+        prev = x[n + j]
+        eps = p[oE + j]
+        ew = eps * w
+        tj = p[oT + j]
+        cj = p[oC + j]
+        mr = tj * TWO_OVER_PI * np.arctan(ew) + cj * w
+        work[wsl + j] = tj * TWO_OVER_PI * eps / (1.0 + ew * ew) + cj
+        work[wr + j] -= mr
         if j > 0:
-            r[j - 1] += mr
-        mr_prev = mr
-    r[0] += force[0] + force[1] * np.sin(force[2] * t + force[3])
-    return Mm, r, C, S, slope
+            work[wr + j - 1] += mr
+    work[wr] += p[oF]
+    if p[oF + 1] != 0.0:
+        work[wr] += p[oF + 1] * np.sin(p[oF + 2] * t + p[oF + 3])
 
 
-@nb.njit(cache=True)
-def chain_rhs(t, x, K, Mg, T, eps, c, force):
-    """dx/dt for x = (psi, psi_dot)."""
-    n = Mg.size
-    Mm, r, C, S, slope = _generalised_force(t, x, K, Mg, T, eps, c, force)
-    acc = _cholesky_solve(Mm, r)
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _cholesky_inplace(A, o, n):
+    """Overwrite the lower triangle of the SPD n x n matrix stored row-major at A[o:] by L,
+    keeping 1 / L_jj on the diagonal (the solves then multiply instead of divide)."""
+    for j in range(n):
+        s = A[o + j * n + j]
+        for k in range(j):
+            s -= A[o + j * n + k] * A[o + j * n + k]
+        d = 1.0 / np.sqrt(s)
+        A[o + j * n + j] = d
+        for i in range(j + 1, n):
+            s = A[o + i * n + j]
+            for k in range(j):
+                s -= A[o + i * n + k] * A[o + j * n + k]
+            A[o + i * n + j] = s * d
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _chol_solve_inplace(A, o, n, b, ob):
+    """Solve L L^T y = b in place (b[ob:ob+n] overwritten), L from _cholesky_inplace."""
+    for i in range(n):
+        s = b[ob + i]
+        for k in range(i):
+            s -= A[o + i * n + k] * b[ob + k]
+        b[ob + i] = s * A[o + i * n + i]
+    for i in range(n - 1, -1, -1):
+        s = b[ob + i]
+        for k in range(i + 1, n):
+            s -= A[o + k * n + i] * b[ob + k]
+        b[ob + i] = s * A[o + i * n + i]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def rhs_into_loops(t, x, out, p, work):
+    """dx/dt into ``out`` without allocation (p: ChainModel.packed(), work: work_size(n)).
+
+    The loop form, for any n: the reference that the unrolled kernels of
+    ``analytic.codegen`` (used by the integrator) are tested against.
+    """
+    n = int(p[0])
+    _generalised_force(t, x, p, work)
+    _cholesky_inplace(work, 0, n)
+    wr = 3 * n * n
+    _chol_solve_inplace(work, 0, n, work, wr)
+    for i in range(n):
+        out[i] = x[n + i]
+        out[n + i] = work[wr + i]
+
+
+def chain_rhs(t: float, x: Array, p: Array) -> Array:
+    """dx/dt for x = (psi, psi_dot) [rad, rad/s], by the compiled kernel for this n."""
+    from ._unrolled import rhs_into  # generated module; imports this one
+
+    n = int(p[0])
     out = np.empty(2 * n)
-    out[:n] = x[n:]
-    out[n:] = acc
+    rhs_into(float(t), np.ascontiguousarray(x, dtype=float), out, p, np.empty(work_size(n)))
     return out
 
 
-@nb.njit(cache=True)
-def chain_jacobian(t, x, K, Mg, T, eps, c, force):
-    """(d f/d x [2n x 2n], d f/d t [2n]) of ``chain_rhs``."""
-    n = Mg.size
-    psi = x[:n]
+@nb.njit(cache=True, error_model="numpy")
+def chain_jacobian(t, x, p):
+    """(d f/d x [2n x 2n], d f/d t [2n]) of ``chain_rhs`` (see the module docstring)."""
+    n = int(p[0])
+    nn = n * n
+    work = np.empty(3 * nn + 4 * n)
+    _generalised_force(t, x, p, work)
+    C = work[nn:2 * nn].copy().reshape((n, n))
+    S = work[2 * nn:3 * nn].copy().reshape((n, n))
+    slope = work[3 * nn + n:3 * nn + 2 * n].copy()
+    _cholesky_inplace(work, 0, n)
+    acc = work[3 * nn:3 * nn + n].copy()
+    _chol_solve_inplace(work, 0, n, acc, 0)
     om = x[n:]
-    Mm, r, C, S, slope = _generalised_force(t, x, K, Mg, T, eps, c, force)
-    acc = _cholesky_solve(Mm, r)
-    Rp = np.zeros((n, n))  # d r / d psi (including -dM/dpsi alpha)
+    Mg = p[1 + nn:1 + nn + n]
+    Rp = np.zeros((n, n))  # d r / d psi, including -dM/dpsi alpha
     Rw = np.zeros((n, n))  # d r / d psi_dot
     Sa = S @ acc
     Cw2 = C @ (om * om)
@@ -128,38 +191,36 @@ def chain_jacobian(t, x, K, Mg, T, eps, c, force):
         for k in range(n):
             Rp[i, k] = C[i, k] * om[k] * om[k] - S[i, k] * acc[k]
             Rw[i, k] = -2.0 * S[i, k] * om[k]
-        Rp[i, i] += -Cw2[i] - Mg[i] * np.cos(psi[i]) + Sa[i]
-    # D^T diag(slope) D : tridiagonal
-    for j in range(n):
+        Rp[i, i] += -Cw2[i] - Mg[i] * np.cos(x[i]) + Sa[i]
+    for j in range(n):  # - D^T diag(slope) D, tridiagonal
         Rw[j, j] -= slope[j]
         if j > 0:
             Rw[j - 1, j - 1] -= slope[j]
             Rw[j - 1, j] += slope[j]
             Rw[j, j - 1] += slope[j]
     Jf = np.zeros((2 * n, 2 * n))
+    col = np.empty(n)
     for i in range(n):
         Jf[i, n + i] = 1.0
     for k in range(n):
-        colp = _cholesky_solve(Mm, Rp[:, k].copy())
-        colw = _cholesky_solve(Mm, Rw[:, k].copy())
-        for i in range(n):
-            Jf[n + i, k] = colp[i]
-            Jf[n + i, n + k] = colw[i]
-    e1 = np.zeros(n)
-    e1[0] = force[1] * force[2] * np.cos(force[2] * t + force[3])
+        col[:] = Rp[:, k]
+        _chol_solve_inplace(work, 0, n, col, 0)
+        Jf[n:, k] = col
+        col[:] = Rw[:, k]
+        _chol_solve_inplace(work, 0, n, col, 0)
+        Jf[n:, n + k] = col
+    oF = 1 + nn + 4 * n
+    col[:] = 0.0
+    col[0] = p[oF + 1] * p[oF + 2] * np.cos(p[oF + 2] * t + p[oF + 3])
+    _chol_solve_inplace(work, 0, n, col, 0)
     dt = np.zeros(2 * n)
-    dt[n:] = _cholesky_solve(Mm, e1)
+    dt[n:] = col
     return Jf, dt
 
 
 @dataclass
 class ChainModel:
-    """Everything the compiled kernels need: lumped chain, joint resistance, forcing.
-
-    ``arrays(tau_const)`` returns the argument tuple (K, Mg, T, eps, c, force) of
-    ``chain_rhs``/``chain_jacobian`` with a constant torque tau_const [N m] on link 1 added
-    to the forcing's sine term.
-    """
+    """Everything the compiled kernels need: lumped chain, joint resistance, forcing."""
 
     lumped: LumpedChain
     resistance: JointResistance
@@ -175,22 +236,20 @@ class ChainModel:
     def n_links(self) -> int:
         return self.lumped.n_links
 
-    def arrays(self, tau_const: float = 0.0) -> tuple:
-        q, w, p = self.forcing.sine_parameters()
+    def packed(self, tau_const: float = 0.0) -> Array:
+        """The flat parameter vector p of the kernels, with a constant torque tau_const [N m]
+        on link 1 added to the forcing's sine term (see the module docstring for the layout)."""
+        q, w, ph = self.forcing.sine_parameters()
         r = self.resistance
-        return (
-            np.ascontiguousarray(self.lumped.K),
-            np.ascontiguousarray(self.lumped.M),
-            np.ascontiguousarray(r.dry_torque_nm),
-            np.ascontiguousarray(r.eps_s),
-            np.ascontiguousarray(r.viscous_nms),
-            np.array([tau_const, q, w, p]),
-        )
+        return np.concatenate([
+            [float(self.n_links)], self.lumped.K.ravel(), self.lumped.M, r.dry_torque_nm, r.eps_s,
+            r.viscous_nms, [tau_const, q, w, ph],
+        ])
 
     def rhs(self, t: float, x: Array) -> Array:
         """dx/dt at time t [s] (forcing evaluated at t)."""
-        return chain_rhs(t, np.asarray(x, float), *self.arrays(self.forcing.segment_value(t, t)))
+        return chain_rhs(t, np.asarray(x, float), self.packed(self.forcing.segment_value(t, t)))
 
     def jacobian(self, t: float, x: Array) -> Array:
         """d f / d x at time t (away from switching instants)."""
-        return chain_jacobian(t, np.asarray(x, float), *self.arrays(self.forcing.segment_value(t, t)))[0]
+        return chain_jacobian(t, np.asarray(x, float), self.packed(self.forcing.segment_value(t, t)))[0]

@@ -20,7 +20,8 @@ import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from .chain import Array
-from .dynamics import ChainModel, chain_rhs
+from ._unrolled import rhs_into
+from .dynamics import ChainModel
 
 _NS = _dop.N_STAGES  # 12
 _A = np.ascontiguousarray(_dop.A, dtype=float)
@@ -39,155 +40,164 @@ class IntegrationError(RuntimeError):
     """The integration failed (step size underflow, non-finite state, too many steps)."""
 
 
-@nb.njit(cache=True)
-def _rk_stages(t, y, f, h, Kst, A, B, C, K_, Mg, T, eps, c, force):
+@nb.njit(cache=True, error_model="numpy")
+def _stage_sum(Kst, coef, s, y, h, out):
+    """out = y + h sum_{j<s} coef[j] K_j."""
     n2 = y.size
-    Kst[0] = f
-    for s in range(1, _NS):
-        dy = np.zeros(n2)
+    for i in range(n2):
+        acc = 0.0
         for j in range(s):
-            a = A[s, j]
-            if a != 0.0:
-                dy += a * Kst[j]
-        Kst[s] = chain_rhs(t + C[s] * h, y + h * dy, K_, Mg, T, eps, c, force)
-    ynew = y.copy()
-    acc = np.zeros(n2)
-    for j in range(_NS):
-        acc += B[j] * Kst[j]
-    ynew += h * acc
-    fnew = chain_rhs(t + h, ynew, K_, Mg, T, eps, c, force)
-    Kst[_NS] = fnew
-    return ynew, fnew
+            acc += coef[j] * Kst[j, i]
+        out[i] = y[i] + h * acc
 
 
-@nb.njit(cache=True)
-def _dense(t_old, h, y_old, y, f_old, f, Kst, A, C, D, K_, Mg, T, eps, c, force):
-    """Fill the extra stages and return the 7 x n interpolation coefficients F."""
+@nb.njit(cache=True, error_model="numpy")
+def _rk_step(t, y, h, Kst, ynew, ytmp, A, B, C, p, work):
+    """One DOP853 step from (t, y) with Kst[0] = f(t, y); fills Kst[1..12] and ynew."""
+    for s in range(1, _NS):
+        _stage_sum(Kst, A[s], s, y, h, ytmp)
+        rhs_into(t + C[s] * h, ytmp, Kst[s], p, work)
+    _stage_sum(Kst, B, _NS, y, h, ynew)
+    rhs_into(t + h, ynew, Kst[_NS], p, work)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _dense(t_old, h, y_old, y, Kst, F, ytmp, A, C, D, p, work):
+    """Fill the extra stages and the 7 x n interpolation coefficients F of the last step."""
     n2 = y.size
     for s in range(_NS + 1, 16):
-        dy = np.zeros(n2)
-        for j in range(s):
-            a = A[s, j]
-            if a != 0.0:
-                dy += a * Kst[j]
-        Kst[s] = chain_rhs(t_old + C[s] * h, y_old + h * dy, K_, Mg, T, eps, c, force)
-    F = np.empty((7, n2))
-    dy = y - y_old
-    F[0] = dy
-    F[1] = h * f_old - dy
-    F[2] = 2.0 * dy - h * (f + f_old)
+        _stage_sum(Kst, A[s], s, y_old, h, ytmp)
+        rhs_into(t_old + C[s] * h, ytmp, Kst[s], p, work)
+    for i in range(n2):
+        dy = y[i] - y_old[i]
+        F[0, i] = dy
+        F[1, i] = h * Kst[0, i] - dy
+        F[2, i] = 2.0 * dy - h * (Kst[_NS, i] + Kst[0, i])
     for r in range(4):
-        acc = np.zeros(n2)
-        for j in range(16):
-            acc += D[r, j] * Kst[j]
-        F[3 + r] = h * acc
-    return F
+        for i in range(n2):
+            acc = 0.0
+            for j in range(16):
+                acc += D[r, j] * Kst[j, i]
+            F[3 + r, i] = h * acc
 
 
-@nb.njit(cache=True)
-def _eval_dense(F, y_old, x):
-    y = np.zeros(y_old.size)
-    for i in range(7):
-        y += F[6 - i]
-        if i % 2 == 0:
-            y *= x
-        else:
-            y *= 1.0 - x
-    return y + y_old
+@nb.njit(cache=True, error_model="numpy")
+def _eval_dense(F, y_old, x, out):
+    for i in range(y_old.size):
+        v = 0.0
+        for k in range(7):
+            v += F[6 - k, i]
+            if k % 2 == 0:
+                v *= x
+            else:
+                v *= 1.0 - x
+        out[i] = v + y_old[i]
 
 
-@nb.njit(cache=True)
-def _segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C, E3, E5, D,
-             K_, Mg, T, eps, c, force):
+@nb.njit(cache=True, error_model="numpy")
+def _segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C, E3, E5, D, p):
     """Integrate from t0 to t1; write dense output at t_eval[i_out:] <= t1 into out.
 
     Returns (y1, h_next, i_out, n_fev, status); status 0 ok, 1 step underflow,
     2 non-finite state, 3 too many steps.
     """
     n2 = y0.size
+    n = n2 // 2
+    work = np.empty(3 * n * n + 4 * n)  # scratch for loop-form kernels
     Kst = np.zeros((16, n2))
+    F = np.zeros((7, n2))
+    ytmp = np.empty(n2)
+    ynew = np.empty(n2)
     t = t0
     y = y0.copy()
-    f = chain_rhs(t, y, K_, Mg, T, eps, c, force)
+    rhs_into(t, y, Kst[0], p, work)
     nfev = 1
     h = h0
     if h <= 0.0:
         # Hairer's starting step
-        sc = atol + np.abs(y) * rtol
-        d0 = np.sqrt(np.mean((y / sc) ** 2))
-        d1 = np.sqrt(np.mean((f / sc) ** 2))
+        d0 = 0.0
+        d1 = 0.0
+        for i in range(n2):
+            sc = atol + abs(y[i]) * rtol
+            d0 += (y[i] / sc) ** 2
+            d1 += (Kst[0, i] / sc) ** 2
+        d0 = np.sqrt(d0 / n2)
+        d1 = np.sqrt(d1 / n2)
         h_ = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-        y1 = y + h_ * f
-        f1 = chain_rhs(t + h_, y1, K_, Mg, T, eps, c, force)
+        for i in range(n2):
+            ytmp[i] = y[i] + h_ * Kst[0, i]
+        rhs_into(t + h_, ytmp, Kst[1], p, work)
         nfev += 1
-        d2 = np.sqrt(np.mean(((f1 - f) / sc) ** 2)) / h_
+        d2 = 0.0
+        for i in range(n2):
+            sc = atol + abs(y[i]) * rtol
+            d2 += ((Kst[1, i] - Kst[0, i]) / sc) ** 2
+        d2 = np.sqrt(d2 / n2) / h_
         if d1 <= 1e-15 and d2 <= 1e-15:
             h1 = max(1e-6, h_ * 1e-3)
         else:
             h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
         h = min(100.0 * h_, h1)
     n_eval = t_eval.size
-    # samples at exactly t0
     while i_out < n_eval and t_eval[i_out] <= t0:
         if t_eval[i_out] == t0:
             out[i_out] = y
         i_out += 1
     steps = 0
+    fac = 1.0
     while t < t1:
         if steps >= max_steps:
             return y, h, i_out, nfev, 3
         steps += 1
-        min_step = 10.0 * np.abs(np.nextafter(t, np.inf) - t)
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
         if h < min_step:
             return y, h, i_out, nfev, 1
         last = False
         if t + h >= t1:
             h = t1 - t
             last = True
-        accepted = False
-        while not accepted:
-            ynew, fnew = _rk_stages(t, y, f, h, Kst, A, B, C, K_, Mg, T, eps, c, force)
+        while True:
+            _rk_step(t, y, h, Kst, ynew, ytmp, A, B, C, p, work)
             nfev += _NS
-            e5 = np.zeros(n2)
-            e3 = np.zeros(n2)
-            for j in range(_NS + 1):
-                e5 += E5[j] * Kst[j]
-                e3 += E3[j] * Kst[j]
-            sc = atol + np.maximum(np.abs(y), np.abs(ynew)) * rtol
-            e5n = np.sum((e5 / sc) ** 2)
-            e3n = np.sum((e3 / sc) ** 2)
-            if e5n == 0.0 and e3n == 0.0:
+            e5n = 0.0
+            e3n = 0.0
+            finite = True
+            for i in range(n2):
+                e5 = 0.0
+                e3 = 0.0
+                for j in range(_NS + 1):
+                    e5 += E5[j] * Kst[j, i]
+                    e3 += E3[j] * Kst[j, i]
+                sc = atol + max(abs(y[i]), abs(ynew[i])) * rtol
+                e5n += (e5 / sc) ** 2
+                e3n += (e3 / sc) ** 2
+                if not np.isfinite(ynew[i]):
+                    finite = False
+            if not finite:
+                err = np.inf
+            elif e5n == 0.0 and e3n == 0.0:
                 err = 0.0
             else:
                 err = h * e5n / np.sqrt((e5n + 0.01 * e3n) * n2)
-            if not np.all(np.isfinite(ynew)):
-                err = np.inf
             if err < 1.0:
-                accepted = True
                 fac = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** (-1.0 / 8.0))
-            else:
-                if not np.isfinite(err):
-                    fac = MIN_FACTOR
-                else:
-                    fac = max(MIN_FACTOR, SAFETY * err ** (-1.0 / 8.0))
-                h *= fac
-                last = False
-                if h < min_step:
-                    if not np.all(np.isfinite(ynew)):
-                        return y, h, i_out, nfev, 2
-                    return y, h, i_out, nfev, 1
-                continue
+                break
+            fac = MIN_FACTOR if not np.isfinite(err) else max(MIN_FACTOR, SAFETY * err ** (-1.0 / 8.0))
+            h *= fac
+            last = False
+            if h < min_step:
+                return y, h, i_out, nfev, (1 if finite else 2)
         t_new = t1 if last else t + h
         if i_out < n_eval and t_eval[i_out] <= t_new:
-            F = _dense(t, h, y, ynew, f, fnew, Kst, A, C, D, K_, Mg, T, eps, c, force)
+            _dense(t, h, y, ynew, Kst, F, ytmp, A, C, D, p, work)
             nfev += 3
             while i_out < n_eval and t_eval[i_out] <= t_new:
-                out[i_out] = _eval_dense(F, y, (t_eval[i_out] - t) / h)
+                _eval_dense(F, y, (t_eval[i_out] - t) / h, out[i_out])
                 i_out += 1
         h_used = h
         t = t_new
-        y = ynew
-        f = fnew
+        y[:] = ynew
+        Kst[0, :] = Kst[_NS, :]
         h = h_used * fac
     return y, h, i_out, nfev, 0
 
@@ -242,10 +252,10 @@ def integrate(
     for a, b in zip(cuts[:-1], cuts[1:]):
         if b <= a:
             continue
-        args = model.arrays(model.forcing.segment_value(a, b))
+        p = model.packed(model.forcing.segment_value(a, b))
         y, h_next, i_out, nf, status = _segment(
             a, b, y, h, rtol, atol, t_eval, out, i_out, max_steps,
-            _A, _B, _C, _E3, _E5, _D, *args,
+            _A, _B, _C, _E3, _E5, _D, p,
         )
         nfev += nf
         if status != 0:

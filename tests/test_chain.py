@@ -97,7 +97,7 @@ def test_rhs_is_eq2_with_eq3_resistance() -> None:
     model = ChainModel(L, res)
     x = np.array([0.2, -0.4, 0.9, 1.5, -0.7, 2.2])
     tau1 = 1.718
-    f = chain_rhs(0.0, x, *model.arrays(tau1))
+    f = chain_rhs(0.0, x, model.packed(tau1))
     psi, w = x[:3], x[3:]
     T, eps, c = res.dry_torque_nm, 6.77, 0.532e-3
     at = lambda v: (2 / np.pi) * np.arctan(eps * v)  # noqa: E731
@@ -116,15 +116,15 @@ def test_analytic_jacobian_matches_finite_differences(n: int) -> None:
     L = lumped_from_physical(random_chain(n, n))
     res = JointResistance(rng.uniform(0, 0.1, n), rng.uniform(1, 50, n), rng.uniform(0, 1e-2, n))
     model = ChainModel(L, res, SineForcing(1.3, 2.1, 0.4))
-    args = model.arrays(0.3)
+    args = model.packed(0.3)
     for _ in range(5):
         x = np.concatenate([rng.uniform(-np.pi, np.pi, n), rng.uniform(-5, 5, n)])
         t = float(rng.uniform(0, 10))
-        J, dt = chain_jacobian(t, x, *args)
+        J, dt = chain_jacobian(t, x, args)
         h = 1e-6
-        fd = np.column_stack([(chain_rhs(t, x + h * e, *args) - chain_rhs(t, x - h * e, *args)) / (2 * h)
+        fd = np.column_stack([(chain_rhs(t, x + h * e, args) - chain_rhs(t, x - h * e, args)) / (2 * h)
                               for e in np.eye(2 * n)])
-        fdt = (chain_rhs(t + h, x, *args) - chain_rhs(t - h, x, *args)) / (2 * h)
+        fdt = (chain_rhs(t + h, x, args) - chain_rhs(t - h, x, args)) / (2 * h)
         scale = max(1.0, np.abs(J).max())
         assert np.abs(J - fd).max() / scale < 1e-7
         assert np.abs(dt - fdt).max() < 1e-6 * max(1.0, np.abs(dt).max())

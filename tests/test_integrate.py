@@ -28,8 +28,8 @@ def scipy_reference(model: ChainModel, x0: np.ndarray, t_eval: np.ndarray) -> np
     out = np.empty((t_eval.size, x0.size))
     y = x0
     for a, b in zip(cuts[:-1], cuts[1:]):
-        args = model.arrays(model.forcing.segment_value(a, b))
-        sol = solve_ivp(lambda t, x: chain_rhs(t, x, *args), (a, b), y, method="DOP853",
+        args = model.packed(model.forcing.segment_value(a, b))
+        sol = solve_ivp(lambda t, x: chain_rhs(t, x, args), (a, b), y, method="DOP853",
                         rtol=1e-13, atol=1e-15, dense_output=True)
         sel = (t_eval >= a) & (t_eval <= b)
         out[sel] = sol.sol(t_eval[sel]).T
