@@ -38,7 +38,7 @@ import analytic
 
 Array = NDArray[np.float64]
 
-__all__ = ["PinocchioChain", "build_model", "compare_with_closed_form"]
+__all__ = ["PinocchioChain", "build_model", "closed_form_errors", "compare_with_closed_form"]
 
 # Transverse (x, y) principal inertias of each link about its COM [kg m^2]. They do not
 # enter the planar dynamics (all angular velocities are along z); they only make the
@@ -202,6 +202,19 @@ def compare_with_closed_form(
 
     Returns {"mass_matrix", "coriolis", "gravity", "n_states"}.
     """
+    errs = closed_form_errors(chain, n_states, seed, angle_range, speed_range, norm_floor)
+    return {**{k: float(v.max()) for k, v in errs.items()}, "n_states": int(n_states)}
+
+
+def closed_form_errors(
+    chain: analytic.PhysicalChain,
+    n_states: int = 1000,
+    seed: int = 0,
+    angle_range: float = np.pi,
+    speed_range: float = 10.0,
+    norm_floor: float = 1e-3,
+) -> dict[str, Array]:
+    """Per-state relative errors (arrays of length n_states) behind ``compare_with_closed_form``."""
     L = analytic.lumped_from_physical(chain)
     pc = PinocchioChain(chain)
     rng = np.random.default_rng(seed)
@@ -214,8 +227,8 @@ def compare_with_closed_form(
         "coriolis": max(tiny, norm_floor * K_scale * speed_range),
         "gravity": max(tiny, norm_floor * G_scale),
     }
-    errs = {"mass_matrix": 0.0, "coriolis": 0.0, "gravity": 0.0}
-    for _ in range(n_states):
+    errs = {k: np.zeros(n_states) for k in ("mass_matrix", "coriolis", "gravity")}
+    for k_state in range(n_states):
         psi = rng.uniform(-angle_range, angle_range, n)
         omega = rng.uniform(-speed_range, speed_range, n)
         pairs = {
@@ -224,5 +237,5 @@ def compare_with_closed_form(
             "gravity": (pc.gravity(psi), analytic.gravity_torque(L.M, psi)),
         }
         for key, (a_pin, a_closed) in pairs.items():
-            errs[key] = max(errs[key], _rel_err(a_pin, a_closed, floors[key]))
-    return {**errs, "n_states": int(n_states)}
+            errs[key][k_state] = _rel_err(a_pin, a_closed, floors[key])
+    return errs

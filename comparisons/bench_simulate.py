@@ -1,0 +1,144 @@
+"""Benchmark: 20 s of C1 motion from rest at f = 0.6 Hz, three integrators at equal accuracy.
+
+Every method runs on a ladder of tolerances; for each, the loosest tolerance whose max
+angle error against a tight reference (analytic DOP853, rtol 1e-13) is <= --target rad is
+timed (best of --repeat) and reported. All timings are taken in this one process and
+reported as ratios:
+
+    analytic_speedup_vs_scipy = t(scipy solve_ivp DOP853, Python rhs) / t(analytic)
+    exudyn_realtime_factor    = 20 s / t(Exudyn)
+
+The scipy baseline restarts at the forcing's jumps too (it would otherwise be penalised by
+the discontinuity, not by its speed) and uses a numpy right-hand side built from
+analytic.chain / analytic.resistance.
+
+    python comparisons/bench_simulate.py [--json] [--target 1e-6]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from analytic import ChainModel, gravity_torque, integrate, mass_matrix, resistance_torque, velocity_matrix  # noqa: E402
+from mbs_pendulum.config import load_config  # noqa: E402
+
+LADDER = [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]
+
+
+def python_rhs(model: ChainModel):
+    """A plain numpy right-hand side (what a user writes by hand for solve_ivp)."""
+    K, Mg, res = model.lumped.K, model.lumped.M, model.resistance
+
+    def f(t: float, x: np.ndarray, tau: float) -> np.ndarray:
+        n = Mg.size
+        psi, w = x[:n], x[n:]
+        r = -velocity_matrix(K, psi) @ (w * w) - resistance_torque(res, w) - gravity_torque(Mg, psi)
+        r[0] += tau
+        return np.concatenate([w, np.linalg.solve(mass_matrix(K, psi), r)])
+
+    return f
+
+
+def run_scipy(model: ChainModel, x0: np.ndarray, t_eval: np.ndarray, tol: float) -> np.ndarray:
+    f = python_rhs(model)
+    t0, t1 = t_eval[0], t_eval[-1]
+    cuts = np.concatenate([[t0], model.forcing.switch_times(t0, t1), [t1]])
+    out = np.empty((t_eval.size, x0.size))
+    y = x0
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        sol = solve_ivp(f, (a, b), y, method="DOP853", rtol=tol, atol=tol * 1e-2, dense_output=True,
+                        args=(model.forcing.segment_value(a, b),))
+        sel = (t_eval >= a) & (t_eval <= b)
+        out[sel] = sol.sol(t_eval[sel]).T
+        y = sol.y[:, -1]
+    return out[:, : model.n_links]
+
+
+def best_time(fn, repeat: int) -> tuple[float, np.ndarray]:
+    best, res = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, res
+
+
+def at_target(name: str, make, ref: np.ndarray, target: float, repeat: int) -> dict:
+    """Loosest tolerance of the ladder reaching the target; its time and error."""
+    last = None
+    for tol in LADDER:
+        fn = make(tol)
+        fn()  # warm-up (compilation, caches)
+        sec, psi = best_time(fn, repeat)
+        err = float(np.abs(psi - ref).max())
+        last = {"tolerance": tol, "seconds": sec, "max_err_rad": err}
+        if err <= target:
+            return last
+    last["target_missed"] = True
+    return last
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--target", type=float, default=1e-6, help="max angle error [rad] every method must reach")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--frequency", type=float, default=0.6)
+    ap.add_argument("--t-end", type=float, default=20.0)
+    args = ap.parse_args(argv)
+
+    from mbs_pendulum.exudyn_model import ExudynChain
+
+    cfg = load_config("c1", {"forcing.frequency_hz": args.frequency, "simulation.t_end_s": args.t_end})
+    m, x0, te = cfg.model, cfg.x0, cfg.t_eval
+    ref = integrate(m, x0, te, rtol=1e-13, atol=1e-15).psi
+    ex = {}
+
+    def make_exudyn(tol: float):
+        if tol not in ex:
+            ex[tol] = ExudynChain(m, cfg.physical, rtol=tol)
+        return lambda: ex[tol].simulate(x0, te).psi
+
+    res = {
+        "analytic": at_target("analytic", lambda tol: (lambda: integrate(m, x0, te, rtol=tol, atol=tol * 1e-2).psi),
+                              ref, args.target, args.repeat),
+        "exudyn": at_target("exudyn", make_exudyn, ref, args.target, args.repeat),
+        "scipy": at_target("scipy", lambda tol: (lambda: run_scipy(m, x0, te, tol)), ref, args.target,
+                           max(1, args.repeat // 3)),
+    }
+    span = float(te[-1] - te[0])
+    out = {
+        "case": f"C1, from rest, square wave f = {args.frequency} Hz, {span:g} s, samples at 100 Hz",
+        "target_max_err_rad": args.target,
+        "analytic_speedup_vs_scipy": res["scipy"]["seconds"] / res["analytic"]["seconds"],
+        "exudyn_speedup_vs_scipy": res["scipy"]["seconds"] / res["exudyn"]["seconds"],
+        "exudyn_realtime_factor": span / res["exudyn"]["seconds"],
+        "analytic_realtime_factor": span / res["analytic"]["seconds"],
+        "analytic_max_err_rad": res["analytic"]["max_err_rad"],
+        "exudyn_max_err_rad": res["exudyn"]["max_err_rad"],
+        "scipy_max_err_rad": res["scipy"]["max_err_rad"],
+        "methods": res,
+    }
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(out["case"])
+        for k in ("analytic", "exudyn", "scipy"):
+            r = res[k]
+            print(f"  {k:9s} tol {r['tolerance']:.0e}  {r['seconds'] * 1e3:9.2f} ms  max err {r['max_err_rad']:.2e} rad")
+        print(f"  analytic vs scipy: {out['analytic_speedup_vs_scipy']:.0f}x faster;"
+              f" Exudyn: {out['exudyn_realtime_factor']:.0f}x real time")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
