@@ -24,11 +24,10 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from analytic import integrate, physical_from_lumped  # noqa: E402
+from analytic import physical_from_lumped  # noqa: E402
 from mbs_pendulum.cli import _parse_set  # noqa: E402
 from mbs_pendulum.config import load_config  # noqa: E402
 from mbs_pendulum.crosscheck import crosscheck  # noqa: E402
-from mbs_pendulum.exudyn_model import ExudynChain  # noqa: E402
 from mbs_pendulum.pinocchio_model import closed_form_errors  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "output"
@@ -45,8 +44,8 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
 
     physical = cfg.physical or physical_from_lumped(cfg.model.lumped)
-    ref = integrate(cfg.model, cfg.x0, cfg.t_eval, rtol=1e-12, atol=1e-14)
-    ex = ExudynChain(cfg.model, physical, rtol=cfg.rtol).simulate(cfg.x0, cfg.t_eval)
+    check = crosscheck(cfg)
+    ref, ex = check.analytic, check.exudyn
     n = cfg.n_links
 
     fig, ax = plt.subplots(figsize=(9, 4))
@@ -85,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     fig.savefig(out / "pinocchio_hist.png", dpi=120)
     plt.close(fig)
 
-    summary = crosscheck(cfg).to_json()
+    summary = check.to_json()
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(json.dumps(summary, indent=2))
     print(f"figures in {out}")

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from analytic import integrate, physical_from_lumped
+from analytic import Trajectory, integrate, physical_from_lumped
 
 from .config import ChainConfig
 
@@ -25,6 +25,8 @@ class CrossCheck:
     exudyn_vs_analytic_max_abs_rad_s: float
     horizon_s: float
     seconds: dict[str, float] = field(default_factory=dict)
+    analytic: Trajectory | None = field(default=None, repr=False)
+    exudyn: Trajectory | None = field(default=None, repr=False)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -88,4 +90,6 @@ def crosscheck(config: ChainConfig, n_states: int = 1000, seed: int = 0,
         exudyn_vs_analytic_max_abs_rad_s=float(np.max(np.abs(ex.omega - ref.omega))),
         horizon_s=float(config.t_eval[-1] - config.t_eval[0]),
         seconds=seconds,
+        analytic=ref,
+        exudyn=ex,
     )
