@@ -211,6 +211,9 @@ def rhs_into_4(t, x, out, p, work):
 def rhs_into(t, x, out, p, work):
     """dx/dt into out for any n: the unrolled kernel where there is one, else the loop form."""
     n = int(p[0])
+    if p[1 + n * n + 4 * n + 4] != 0.0:  # effects on: the loop form has them
+        rhs_into_loops(t, x, out, p, work)
+        return
     if n == 1:
         rhs_into_1(t, x, out, p, work)
     elif n == 2:

@@ -307,3 +307,25 @@ def potential_energy(Mg: Array, psi: Array) -> float:
 def energy(K: Array, Mg: Array, psi: Array, omega: Array) -> float:
     """Mechanical energy T + V [J]."""
     return kinetic_energy(K, psi, omega) + potential_energy(Mg, psi)
+
+
+def reaction_forces(chain: PhysicalChain, psi: Array, omega: Array, alpha: Array) -> Array:
+    """Force F_j [N] (world x, y; y up) that link j-1 (or the frame) exerts on links j..n.
+
+    With e(psi) = (sin psi, -cos psi), e'' = alpha (cos psi, sin psi) - omega^2 e and the tail
+    mass m_j^tail = sum_{k>=j} m_k:
+        F_j = sum_{i>=j} a_i e''_i + m_j^tail sum_{i<j} l_i e''_i + m_j^tail (0, g).
+    Returns an (n, 2) array.
+    """
+    psi, omega, alpha = (np.asarray(v, float) for v in (psi, omega, alpha))
+    a = chain.first_moment_kgm
+    tail = np.cumsum(chain.mass_kg[::-1])[::-1]
+    ell = np.nan_to_num(chain.length_m)
+    e2 = np.column_stack([alpha * np.cos(psi) - omega**2 * np.sin(psi),
+                          alpha * np.sin(psi) + omega**2 * np.cos(psi)])
+    n = chain.n_links
+    out = np.empty((n, 2))
+    for j in range(n):
+        coef = np.where(np.arange(n) >= j, a, tail[j] * ell)
+        out[j] = coef @ e2 + tail[j] * np.array([0.0, chain.gravity_mps2])
+    return out

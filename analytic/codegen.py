@@ -91,9 +91,12 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
         parts.append("\n\n" + rhs_source(n))
     lines = ["\n\n@nb.njit(cache=True, error_model=\"numpy\", inline=\"always\")", "def rhs_into(t, x, out, p, work):",
              '    """dx/dt into out for any n: the unrolled kernel where there is one, else the loop form."""',
-             "    n = int(p[0])"]
+             "    n = int(p[0])",
+             "    if p[1 + n * n + 4 * n + 4] != 0.0:  # effects on: the loop form has them",
+             "        rhs_into_loops(t, x, out, p, work)",
+             "        return"]
     for n in range(1, max_n + 1):
-        kw = "if" if n == 1 else "elif"
+        kw = "if" if n == 1 else "elif"  # noqa: SIM108
         lines += [f"    {kw} n == {n}:", f"        rhs_into_{n}(t, x, out, p, work)"]
     lines += ["    else:", "        rhs_into_loops(t, x, out, p, work)"]
     parts.append("\n".join(lines) + "\n")

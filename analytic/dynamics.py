@@ -18,7 +18,28 @@ the unrolled kernels of ``analytic._unrolled`` (written by ``analytic.codegen``)
 they are tested against, and ``chain_jacobian`` shares its force computation.
 
 Layout of p for n links: [n, K (n*n, row-major), M_g (n), T (n), eps (n), c (n),
-tau_const, q_sine, omega_sine, phi_sine]; M_e(t) = tau_const + q_sine sin(omega_sine t + phi_sine).
+tau_const, q_sine, omega_sine, phi_sine | effects_on, effect parameters (see ``Effects``)];
+M_e(t) = tau_const + q_sine sin(omega_sine t + phi_sine).
+
+Effects (``Effects``; all off by default, switched on by a non-zero parameter) add to eq. 3:
+
+    Stribeck       M_Rj += Ts_j exp(-(w_j / vs_j)^2) (2/pi) arctan(eps_j w_j)
+    load friction  M_Rj += mu_j |F_j| (2/pi) arctan(eps_j w_j), F_j [N] the reaction force in
+                   joint j (closed form below), mu_j [m]
+    stiffness      M_Rj += k_j (phi_j - phi0_j), phi_j = psi_j - psi_{j-1} [rad]
+    air drag       tau_i += -kd_i |psi_dot_i| psi_dot_i on the absolute angle i, kd_i [N m s^2]
+    motor lag      the drive torque tau_m is a state: tau_m' = (M_e(t) - tau_m) / T_lag, T_lag [s]
+
+Reaction force in joint j (the force on links j..n from link j-1 or the frame), with tail
+mass m_j^tail = sum_{k>=j} m_k [kg], e(psi) = (sin psi, -cos psi) and
+e'' = psi_ddot (cos psi, sin psi) - psi_dot^2 e:
+
+    F_j = sum_{i>=j} a_i e''_i + m_j^tail sum_{i<j} l_i e''_i + m_j^tail (0, g).
+
+It depends on psi_ddot, which depends on the friction: one fixed-point step is taken
+(accelerations without the load term, then with it); the neglected part is O(mu^2).
+With effects on, the loop kernel is used and ``chain_jacobian`` is replaced by central
+differences (``ChainModel.jacobian``).
 """
 
 from __future__ import annotations
@@ -35,8 +56,64 @@ from .resistance import JointResistance
 TWO_OVER_PI = 2.0 / np.pi
 
 
-def packed_size(n: int) -> int:
+def base_size(n: int) -> int:
+    """Length of the base section of p; p[base_size(n)] is the effects switch."""
     return 1 + n * n + 4 * n + 4
+
+
+def packed_size(n: int) -> int:
+    return base_size(n) + 1 + 9 * n + 2
+
+
+@dataclass(frozen=True)
+class Effects:
+    """Optional model terms (see the module docstring), per joint j / link i, SI.
+
+    stribeck_torque_nm Ts_j [N m], stribeck_velocity_rad_s vs_j [rad/s]; load_friction_m mu_j [m]
+    with tail_mass_kg m_j^tail [kg] and length_m l_i [m] (from the physical chain);
+    joint_stiffness_nm_per_rad k_j, joint_rest_angle_rad phi0_j; air_drag_nms2 kd_i [N m s^2];
+    motor_lag_s T_lag [s]; gravity_mps2 g for the reaction force.
+    """
+
+    n: int
+    stribeck_torque_nm: Array | None = None
+    stribeck_velocity_rad_s: Array | None = None
+    load_friction_m: Array | None = None
+    tail_mass_kg: Array | None = None
+    length_m: Array | None = None
+    joint_stiffness_nm_per_rad: Array | None = None
+    joint_rest_angle_rad: Array | None = None
+    air_drag_nms2: Array | None = None
+    motor_lag_s: float = 0.0
+    gravity_mps2: float = 9.81
+
+    def _v(self, name: str, default: float = 0.0) -> Array:
+        v = getattr(self, name)
+        return np.full(self.n, default) if v is None else np.broadcast_to(np.asarray(v, float), (self.n,)).copy()
+
+    @property
+    def active(self) -> bool:
+        return bool(
+            np.any(self._v("stribeck_torque_nm")) or np.any(self._v("load_friction_m"))
+            or np.any(self._v("joint_stiffness_nm_per_rad")) or np.any(self._v("air_drag_nms2"))
+            or self.motor_lag_s > 0
+        )
+
+    @property
+    def n_extra_states(self) -> int:
+        """1 with motor lag (the drive torque tau_m [N m]), else 0."""
+        return 1 if self.motor_lag_s > 0 else 0
+
+    def packed(self) -> Array:
+        if np.any(self._v("load_friction_m")) and (self.tail_mass_kg is None or self.length_m is None):
+            raise ValueError("load-dependent friction needs tail_mass_kg and length_m (a physical chain)")
+        return np.concatenate([
+            [1.0 if self.active else 0.0],
+            self._v("stribeck_torque_nm"), self._v("stribeck_velocity_rad_s", 0.1),
+            self._v("load_friction_m"), self._v("tail_mass_kg"), np.nan_to_num(self._v("length_m")),
+            self._v("joint_stiffness_nm_per_rad"), self._v("joint_rest_angle_rad"),
+            self._v("air_drag_nms2"), [0.0], [self.motor_lag_s, self.gravity_mps2],
+        ])
 
 
 def work_size(n: int) -> int:
@@ -150,12 +227,97 @@ def rhs_into_loops(t, x, out, p, work):
     """
     n = int(p[0])
     _generalised_force(t, x, p, work)
-    _cholesky_inplace(work, 0, n)
     wr = 3 * n * n
-    _chol_solve_inplace(work, 0, n, work, wr)
+    oX = 1 + n * n + 4 * n + 4
+    effects = p[oX] != 0.0
+    if effects:
+        _effect_forces(t, x, out, p, work, n, oX)
+    _cholesky_inplace(work, 0, n)
+    if effects and np.any(p[oX + 1 + 2 * n:oX + 1 + 3 * n] != 0.0):
+        _load_friction(x, p, work, n, oX)
+    else:
+        _chol_solve_inplace(work, 0, n, work, wr)
     for i in range(n):
         out[i] = x[n + i]
         out[n + i] = work[wr + i]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _effect_forces(t, x, out, p, work, n, oX):
+    """Add Stribeck, stiffness, air drag and motor lag to r (work); write tau_m' into out[2n]."""
+    wr = 3 * n * n
+    oE = 1 + n * n + 2 * n
+    oF = oE + 2 * n
+    oTs, oVs = oX + 1, oX + 1 + n
+    oK, oP0, oD = oX + 1 + 5 * n, oX + 1 + 6 * n, oX + 1 + 7 * n
+    oLag = oX + 2 + 8 * n
+    prev_w = 0.0
+    prev_q = 0.0
+    for j in range(n):
+        w = x[n + j] - prev_w
+        phi = x[j] - prev_q
+        prev_w = x[n + j]
+        prev_q = x[j]
+        mr = 0.0
+        ts = p[oTs + j]
+        if ts != 0.0:
+            v = w / p[oVs + j]
+            mr += ts * np.exp(-v * v) * TWO_OVER_PI * np.arctan(p[oE + j] * w)
+        k = p[oK + j]
+        if k != 0.0:
+            mr += k * (phi - p[oP0 + j])
+        work[wr + j] -= mr
+        if j > 0:
+            work[wr + j - 1] += mr
+        kd = p[oD + j]
+        if kd != 0.0:
+            work[wr + j] -= kd * abs(x[n + j]) * x[n + j]
+    lag = p[oLag]
+    if lag > 0.0:
+        me = p[oF]
+        if p[oF + 1] != 0.0:
+            me += p[oF + 1] * np.sin(p[oF + 2] * t + p[oF + 3])
+        tau_m = x[2 * n]
+        work[wr] += tau_m - me  # the drive applies tau_m, not M_e
+        out[2 * n] = (me - tau_m) / lag
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _load_friction(x, p, work, n, oX):
+    """Solve for psi_ddot with the load-dependent dry friction (one fixed-point step).
+
+    work holds the Cholesky factor and r; on return work[r] is psi_ddot.
+    """
+    wr = 3 * n * n
+    oMg = 1 + n * n
+    oE = oMg + 2 * n
+    oMu, oTail, oL = oX + 1 + 2 * n, oX + 1 + 3 * n, oX + 1 + 4 * n
+    g = p[oX + 3 + 8 * n]
+    r0 = work[wr:wr + n].copy()
+    acc = r0.copy()
+    _chol_solve_inplace(work, 0, n, acc, 0)
+    ex = np.empty(n)
+    ey = np.empty(n)
+    for i in range(n):
+        c, s_ = np.cos(x[i]), np.sin(x[i])
+        w2 = x[n + i] * x[n + i]
+        ex[i] = acc[i] * c - w2 * s_
+        ey[i] = acc[i] * s_ + w2 * c
+    for j in range(n):
+        fx = 0.0
+        fy = p[oTail + j] * g
+        for i in range(n):
+            coef = p[oMg + i] / g if i >= j else p[oTail + j] * p[oL + i]
+            fx += coef * ex[i]
+            fy += coef * ey[i]
+        w = x[n + j] - (x[n + j - 1] if j > 0 else 0.0)
+        mr = p[oMu + j] * np.sqrt(fx * fx + fy * fy) * TWO_OVER_PI * np.arctan(p[oE + j] * w)
+        r0[j] -= mr
+        if j > 0:
+            r0[j - 1] += mr
+    _chol_solve_inplace(work, 0, n, r0, 0)
+    for i in range(n):
+        work[wr + i] = r0[i]
 
 
 def chain_rhs(t: float, x: Array, p: Array) -> Array:
@@ -163,8 +325,9 @@ def chain_rhs(t: float, x: Array, p: Array) -> Array:
     from ._unrolled import rhs_into  # generated module; imports this one
 
     n = int(p[0])
-    out = np.empty(2 * n)
-    rhs_into(float(t), np.ascontiguousarray(x, dtype=float), out, p, np.empty(work_size(n)))
+    x = np.ascontiguousarray(x, dtype=float)
+    out = np.empty(x.size)
+    rhs_into(float(t), x, out, p, np.empty(work_size(n)))
     return out
 
 
@@ -225,16 +388,26 @@ class ChainModel:
     lumped: LumpedChain
     resistance: JointResistance
     forcing: Forcing = field(default_factory=NoForcing)
+    effects: Effects | None = None
 
     def __post_init__(self) -> None:
         if self.resistance.n_joints != self.lumped.n_links:
             raise ValueError(
                 f"resistance has {self.resistance.n_joints} joints, chain has {self.lumped.n_links} links"
             )
+        if self.effects is None:
+            self.effects = Effects(self.lumped.n_links)
+        elif self.effects.n != self.lumped.n_links:
+            raise ValueError(f"effects are for {self.effects.n} links, chain has {self.lumped.n_links}")
 
     @property
     def n_links(self) -> int:
         return self.lumped.n_links
+
+    @property
+    def n_state(self) -> int:
+        """2n (+1 with motor lag: the drive torque tau_m [N m] is the last state)."""
+        return 2 * self.n_links + self.effects.n_extra_states
 
     def packed(self, tau_const: float = 0.0) -> Array:
         """The flat parameter vector p of the kernels, with a constant torque tau_const [N m]
@@ -243,7 +416,7 @@ class ChainModel:
         r = self.resistance
         return np.concatenate([
             [float(self.n_links)], self.lumped.K.ravel(), self.lumped.M, r.dry_torque_nm, r.eps_s,
-            r.viscous_nms, [tau_const, q, w, ph],
+            r.viscous_nms, [tau_const, q, w, ph], self.effects.packed(),
         ])
 
     def rhs(self, t: float, x: Array) -> Array:
@@ -251,5 +424,12 @@ class ChainModel:
         return chain_rhs(t, np.asarray(x, float), self.packed(self.forcing.segment_value(t, t)))
 
     def jacobian(self, t: float, x: Array) -> Array:
-        """d f / d x at time t (away from switching instants)."""
-        return chain_jacobian(t, np.asarray(x, float), self.packed(self.forcing.segment_value(t, t)))[0]
+        """d f / d x at time t (away from switching instants); central differences with effects on."""
+        p = self.packed(self.forcing.segment_value(t, t))
+        x = np.asarray(x, float)
+        if not self.effects.active:
+            return chain_jacobian(t, x, p)[0]
+        h = 1e-6 * np.maximum(1.0, np.abs(x))
+        cols = [(chain_rhs(t, x + hk * e, p) - chain_rhs(t, x - hk * e, p)) / (2 * hk)
+                for hk, e in zip(h, np.eye(x.size))]
+        return np.column_stack(cols)

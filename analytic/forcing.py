@@ -2,9 +2,11 @@
 
 * ``NoForcing``: M_e = 0.
 * ``SquareWave`` (eq. 4): M_e = q if (omega t + phi0) mod 2 pi <= 2 pi alpha, else -q.
+  With an amplitude asymmetry dq [N m] the two levels are q + dq and -(q - dq), i.e.
+  M_e = q u + dq |u| (the drive pushes harder one way: q+ != q-).
 * ``SineForcing``: M_e = q sin(omega t + phi0) (harmonic forcing, Fig. 3 of the paper).
-* ``RecordedForcing``: M_e = q u(t) with u a recorded control signal in {-1, 0, 1},
-  held constant from each sample to the next (zero-order hold).
+* ``RecordedForcing``: M_e = q u(t) + dq |u(t)| with u a recorded control signal in
+  {-1, 0, 1}, held constant from each sample to the next (zero-order hold).
 
 Piecewise-constant laws report their switching instants so that integrators restart
 exactly there and the discontinuity costs no accuracy.
@@ -63,14 +65,18 @@ class SquareWave(Forcing):
     omega_rad_s: float
     phase_rad: float = 0.0
     duty: float = 0.5
+    asymmetry_nm: float = 0.0
 
     @property
     def period_s(self) -> float:
         return 2.0 * math.pi / self.omega_rad_s
 
-    def value(self, t: float) -> float:
+    def control(self, t: float) -> float:
         th = (self.omega_rad_s * t + self.phase_rad) % (2.0 * math.pi)
-        return self.amplitude_nm if th <= 2.0 * math.pi * self.duty else -self.amplitude_nm
+        return 1.0 if th <= 2.0 * math.pi * self.duty else -1.0
+
+    def value(self, t: float) -> float:
+        return self.amplitude_nm * self.control(t) + self.asymmetry_nm
 
     def switch_times(self, t0: float, t1: float) -> Array:
         # jumps where omega t + phi0 = 2 pi (k + alpha) (to -q) and 2 pi k (to +q)
@@ -119,6 +125,7 @@ class RecordedForcing(Forcing):
     t_s: Array
     u: Array
     amplitude_nm: float
+    asymmetry_nm: float = 0.0
 
     def _index(self, t: float) -> int:
         return int(np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, self.t_s.size - 1))
@@ -127,7 +134,8 @@ class RecordedForcing(Forcing):
         return float(self.u[self._index(t)])
 
     def value(self, t: float) -> float:
-        return self.amplitude_nm * self.control(t)
+        u = self.control(t)
+        return self.amplitude_nm * u + self.asymmetry_nm * abs(u)
 
     def switch_times(self, t0: float, t1: float) -> Array:
         jumps = self.t_s[1:][np.diff(self.u) != 0]

@@ -204,7 +204,7 @@ def _segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C,
 
 @dataclass
 class Trajectory:
-    """Samples of a run: t [s] (n_samples,), x = (psi [rad], psi_dot [rad/s]) (n_samples, 2n)."""
+    """Samples of a run: t [s] (n_samples,), x = (psi [rad], psi_dot [rad/s][, extra]) (n_samples, 2n[+k])."""
 
     t: Array
     x: Array
@@ -220,7 +220,12 @@ class Trajectory:
 
     @property
     def omega(self) -> Array:
-        return self.x[:, self.n_links :]
+        return self.x[:, self.n_links : 2 * self.n_links]
+
+    @property
+    def extra(self) -> Array:
+        """Extra states beyond (psi, psi_dot), e.g. the lagged drive torque [N m]."""
+        return self.x[:, 2 * self.n_links :]
 
 
 def integrate(
@@ -240,9 +245,12 @@ def integrate(
     if t_eval.ndim != 1 or t_eval.size < 1 or np.any(np.diff(t_eval) < 0):
         raise ValueError("t_eval must be a non-empty, non-decreasing 1-D array")
     x0 = np.ascontiguousarray(x0, dtype=float)
-    if x0.size != 2 * model.n_links:
-        raise ValueError(f"x0 has {x0.size} entries, expected {2 * model.n_links}")
     t0, tf = float(t_eval[0]), float(t_eval[-1])
+    if x0.size == 2 * model.n_links and model.n_state > x0.size:
+        # the lagged drive starts in its steady state, tau_m(t0) = M_e(t0)
+        x0 = np.append(x0, model.forcing.value(t0))
+    if x0.size != model.n_state:
+        raise ValueError(f"x0 has {x0.size} entries, expected {model.n_state}")
     cuts = np.concatenate([[t0], model.forcing.switch_times(t0, tf), [tf]])
     out = np.full((t_eval.size, x0.size), np.nan)
     y = x0

@@ -36,7 +36,9 @@ from analytic import (
     SquareWave,
     check_realisable,
     lumped_from_physical,
+    physical_from_lumped,
 )
+from analytic.dynamics import Effects
 from analytic.forcing import Forcing
 
 from .errors import ConfigError, DataError
@@ -131,6 +133,7 @@ class _Periodic(_Strict):
 class SquareSpec(_Periodic):
     type: Literal["square"]
     duty: Annotated[float, Field(gt=0, lt=1)] = 0.5
+    asymmetry_nm: Finite = Field(0.0, description="dq: levels q + dq and -(q - dq) [N m]")
 
 
 class SineSpec(_Periodic):
@@ -141,9 +144,63 @@ class RecordedSpec(_Strict):
     type: Literal["recorded"]
     file: str = Field(description="CSV in the data format with a 'u' column; relative to the config file")
     amplitude_nm: Finite
+    asymmetry_nm: Finite = 0.0
 
 
 ForcingSpec = Annotated[Union[NoForcingSpec, SquareSpec, SineSpec, RecordedSpec], Field(discriminator="type")]
+
+
+PerJoint = Union[Finite, list[Finite]]
+PerJointNonNeg = Union[NonNegFloat, list[NonNegFloat]]
+
+
+class StribeckSpec(_Strict):
+    """Extra dry torque at low relative velocity: Ts_j exp(-(w/vs_j)^2) (2/pi) arctan(eps_j w)."""
+
+    torque_nm: PerJointNonNeg
+    velocity_rad_s: Union[PosFloat, list[PosFloat]] = 0.1
+
+
+class LoadFrictionSpec(_Strict):
+    """Dry torque growing with the bearing load: mu_j |F_j| (2/pi) arctan(eps_j w), mu_j [m]."""
+
+    mu_m: PerJointNonNeg
+
+
+class AirDragSpec(_Strict):
+    """Quadratic drag on each link's absolute rotation: -kd_i |psi_dot_i| psi_dot_i."""
+
+    kd_nms2: PerJointNonNeg
+
+
+class MotorLagSpec(_Strict):
+    """First-order lag of the drive torque: tau_m' = (M_e - tau_m) / T_lag."""
+
+    time_constant_s: NonNegFloat
+
+
+class StiffnessSpec(_Strict):
+    """Torsional spring in each joint (cables, potentiometer wires): k_j (phi_j - phi0_j)."""
+
+    k_nm_per_rad: PerJoint
+    rest_angle_rad: PerJoint = 0.0
+
+
+class SensorOffsetSpec(_Strict):
+    """Angle-sensor offsets: the rig reads psi_k + delta_k [rad] (a measurement model)."""
+
+    offset_rad: PerJoint
+
+
+class EffectsSpec(_Strict):
+    """Switchable model terms beyond eq. 3 (the missing-effect library); all off when absent."""
+
+    stribeck: StribeckSpec | None = None
+    load_dependent_friction: LoadFrictionSpec | None = None
+    air_drag: AirDragSpec | None = None
+    motor_lag: MotorLagSpec | None = None
+    joint_stiffness: StiffnessSpec | None = None
+    sensor_offset: SensorOffsetSpec | None = None
 
 
 class InitialSpec(_Strict):
@@ -182,6 +239,7 @@ class ConfigSpec(_Strict):
     chain: ChainSpec
     resistance: ResistanceSpec = ResistanceSpec()
     forcing: ForcingSpec = NoForcingSpec(type="none")
+    effects: EffectsSpec = EffectsSpec()
     initial: InitialSpec = InitialSpec()
     simulation: SimulationSpec = SimulationSpec()
 
@@ -200,6 +258,7 @@ class ChainConfig:
     atol: float
     spec: ConfigSpec
     source: str | None = None
+    sensor_offset_rad: np.ndarray | None = None
 
     @property
     def n_links(self) -> int:
@@ -292,7 +351,7 @@ def _resistance(spec: ResistanceSpec, n: int, source: str | None) -> JointResist
 
 def _forcing(spec: Any, n_links: int, source: str | None, base: Path) -> Forcing:
     if isinstance(spec, SquareSpec):
-        return SquareWave(spec.amplitude_nm, spec.omega, spec.phase_rad, spec.duty)
+        return SquareWave(spec.amplitude_nm, spec.omega, spec.phase_rad, spec.duty, spec.asymmetry_nm)
     if isinstance(spec, SineSpec):
         return SineForcing(spec.amplitude_nm, spec.omega, spec.phase_rad)
     if isinstance(spec, RecordedSpec):
@@ -305,8 +364,39 @@ def _forcing(spec: Any, n_links: int, source: str | None, base: Path) -> Forcing
             cols = read_run_csv(path, require_u=True)
         except DataError as exc:
             raise ConfigError("forcing.file", str(exc), source) from None
-        return RecordedForcing(cols["t"], cols["u"], spec.amplitude_nm)
+        return RecordedForcing(cols["t"], cols["u"], spec.amplitude_nm, spec.asymmetry_nm)
     return NoForcing()
+
+
+def _effects(spec: EffectsSpec, lumped: LumpedChain, physical: PhysicalChain | None,
+             source: str | None) -> tuple[Effects, PhysicalChain | None, np.ndarray | None]:
+    """Effects for the kernels, the physical chain if load friction needed one, sensor offsets."""
+    n = lumped.n_links
+    kw: dict[str, Any] = {"gravity_mps2": lumped.gravity_mps2}
+    if spec.stribeck is not None:
+        kw["stribeck_torque_nm"] = _vector(spec.stribeck.torque_nm, n, "effects.stribeck.torque_nm", source)
+        kw["stribeck_velocity_rad_s"] = _vector(spec.stribeck.velocity_rad_s, n, "effects.stribeck.velocity_rad_s",
+                                                source)
+    if spec.load_dependent_friction is not None:
+        kw["load_friction_m"] = _vector(spec.load_dependent_friction.mu_m, n, "effects.load_dependent_friction.mu_m",
+                                        source)
+        if physical is None:
+            physical = physical_from_lumped(lumped)
+        kw["tail_mass_kg"] = np.cumsum(physical.mass_kg[::-1])[::-1]
+        kw["length_m"] = physical.length_m
+    if spec.air_drag is not None:
+        kw["air_drag_nms2"] = _vector(spec.air_drag.kd_nms2, n, "effects.air_drag.kd_nms2", source)
+    if spec.motor_lag is not None:
+        kw["motor_lag_s"] = float(spec.motor_lag.time_constant_s)
+    if spec.joint_stiffness is not None:
+        kw["joint_stiffness_nm_per_rad"] = _vector(spec.joint_stiffness.k_nm_per_rad, n,
+                                                   "effects.joint_stiffness.k_nm_per_rad", source)
+        kw["joint_rest_angle_rad"] = _vector(spec.joint_stiffness.rest_angle_rad, n,
+                                             "effects.joint_stiffness.rest_angle_rad", source)
+    offset = None
+    if spec.sensor_offset is not None:
+        offset = _vector(spec.sensor_offset.offset_rad, n, "effects.sensor_offset.offset_rad", source)
+    return Effects(n, **kw), physical, offset
 
 
 def build_config(raw: Any, source: str | None = None, base: Path | None = None) -> ChainConfig:
@@ -336,8 +426,6 @@ def build_config(raw: Any, source: str | None = None, base: Path | None = None) 
         if spec.chain.lumped.masses_kg is not None:
             if len(spec.chain.lumped.masses_kg) != lumped.n_links:
                 raise ConfigError("chain.lumped.masses_kg", f"expected {lumped.n_links} entries", source)
-            from analytic import physical_from_lumped
-
             try:
                 physical = physical_from_lumped(lumped, spec.chain.lumped.last_length_m, spec.chain.lumped.masses_kg)
             except RealisabilityError as exc:
@@ -345,6 +433,7 @@ def build_config(raw: Any, source: str | None = None, base: Path | None = None) 
     n = lumped.n_links
     resistance = _resistance(spec.resistance, n, source)
     forcing = _forcing(spec.forcing, n, source, base)
+    effects, physical, sensor_offset = _effects(spec.effects, lumped, physical, source)
     init = spec.initial
     psi = np.zeros(n)
     if init.psi_rad is not None or init.psi_deg is not None:
@@ -365,9 +454,9 @@ def build_config(raw: Any, source: str | None = None, base: Path | None = None) 
     t_eval = sim.t_start_s + np.arange(n_samples) / sim.sample_rate_hz
     t_eval[-1] = min(t_eval[-1], sim.t_end_s)
     return ChainConfig(
-        name=spec.name, model=ChainModel(lumped, resistance, forcing), physical=physical,
+        name=spec.name, model=ChainModel(lumped, resistance, forcing, effects), physical=physical,
         x0=np.concatenate([psi, omega]), t_eval=t_eval, backend=sim.backend, rtol=sim.rtol, atol=sim.atol,
-        spec=spec, source=source,
+        spec=spec, source=source, sensor_offset_rad=sensor_offset,
     )
 
 
