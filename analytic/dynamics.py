@@ -87,15 +87,15 @@ class Effects:
     motor_lag_s: float = 0.0
     gravity_mps2: float = 9.81
 
-    def _v(self, name: str, default: float = 0.0) -> Array:
+    def vector(self, name: str, default: float = 0.0) -> Array:
         v = getattr(self, name)
         return np.full(self.n, default) if v is None else np.broadcast_to(np.asarray(v, float), (self.n,)).copy()
 
     @property
     def active(self) -> bool:
         return bool(
-            np.any(self._v("stribeck_torque_nm")) or np.any(self._v("load_friction_m"))
-            or np.any(self._v("joint_stiffness_nm_per_rad")) or np.any(self._v("air_drag_nms2"))
+            np.any(self.vector("stribeck_torque_nm")) or np.any(self.vector("load_friction_m"))
+            or np.any(self.vector("joint_stiffness_nm_per_rad")) or np.any(self.vector("air_drag_nms2"))
             or self.motor_lag_s > 0
         )
 
@@ -105,14 +105,14 @@ class Effects:
         return 1 if self.motor_lag_s > 0 else 0
 
     def packed(self) -> Array:
-        if np.any(self._v("load_friction_m")) and (self.tail_mass_kg is None or self.length_m is None):
+        if np.any(self.vector("load_friction_m")) and (self.tail_mass_kg is None or self.length_m is None):
             raise ValueError("load-dependent friction needs tail_mass_kg and length_m (a physical chain)")
         return np.concatenate([
             [1.0 if self.active else 0.0],
-            self._v("stribeck_torque_nm"), self._v("stribeck_velocity_rad_s", 0.1),
-            self._v("load_friction_m"), self._v("tail_mass_kg"), np.nan_to_num(self._v("length_m")),
-            self._v("joint_stiffness_nm_per_rad"), self._v("joint_rest_angle_rad"),
-            self._v("air_drag_nms2"), [0.0], [self.motor_lag_s, self.gravity_mps2],
+            self.vector("stribeck_torque_nm"), self.vector("stribeck_velocity_rad_s", 0.1),
+            self.vector("load_friction_m"), self.vector("tail_mass_kg"), np.nan_to_num(self.vector("length_m")),
+            self.vector("joint_stiffness_nm_per_rad"), self.vector("joint_rest_angle_rad"),
+            self.vector("air_drag_nms2"), [0.0], [self.motor_lag_s, self.gravity_mps2],
         ])
 
 

@@ -203,6 +203,19 @@ class EffectsSpec(_Strict):
     sensor_offset: SensorOffsetSpec | None = None
 
 
+class IdentificationSpec(_Strict):
+    """How `identify` treats this model's parameters (names as in the report: B1, N12, T1, c, eps, ...)."""
+
+    fixed: list[str] = Field(default_factory=list, description="held at their values in this file")
+    free: list[str] | None = Field(None, description="if given, only these model parameters are free")
+    bounds: dict[str, tuple[float, float]] = Field(default_factory=dict, description="[lower, upper] in SI")
+    gauge: str | None = Field(None, description="unforced data: the parameter fixed to set the torque scale")
+    initial_conditions: Literal["estimate", "data"] = "estimate"
+    sample_rate_hz: PosFloat = 100.0
+    optimizer: Literal["least_squares", "paper_simplex"] = "least_squares"
+    max_iterations: Annotated[int, Field(ge=1, le=10000)] = 60
+
+
 class InitialSpec(_Strict):
     psi_rad: list[Finite] | None = None
     psi_deg: list[Finite] | None = None
@@ -240,6 +253,7 @@ class ConfigSpec(_Strict):
     resistance: ResistanceSpec = ResistanceSpec()
     forcing: ForcingSpec = NoForcingSpec(type="none")
     effects: EffectsSpec = EffectsSpec()
+    identification: IdentificationSpec = IdentificationSpec()
     initial: InitialSpec = InitialSpec()
     simulation: SimulationSpec = SimulationSpec()
 

@@ -1,0 +1,140 @@
+"""Outputs of `identify`: identified_model.yaml, report.json, report.md and figures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..config import ChainConfig  # noqa: E402
+from ..data import ExperimentSet  # noqa: E402
+from ..residuals import fit_percent  # noqa: E402
+from .model_yaml import model_document, write_model_yaml  # noqa: E402
+from .uncertainty import strongest_correlations  # noqa: E402
+
+if TYPE_CHECKING:
+    from .identify import IdentificationResult
+
+
+def parameter_table(res: "IdentificationResult") -> list[dict]:
+    se = res.uncertainty["standard_error"]
+    rows = []
+    for p in res.structure.parameters:
+        rows.append({"name": p.name, "value": p.value, "unit": p.unit, "free": p.free,
+                     "standard_error": se.get(p.name) if p.free else None,
+                     "relative_error": (se[p.name] / abs(p.value)) if p.free and p.value else None})
+    return rows
+
+
+def run_table(res: "IdentificationResult") -> tuple[list[dict], list[dict]]:
+    """Per-run F_cr and fit % (NRMSE, per link), and the per-run series for figures."""
+    series = res.problem.per_run(res.fit.z)
+    rows = []
+    for s in series:
+        fit = fit_percent(s["psi_meas"], s["psi_model"])
+        rows.append({"name": s["name"], "fcr": s["fcr"], "fit_percent": [float(f) for f in fit],
+                     "samples": int(s["t"].size), "x0": [float(x) for x in s["x0"]]})
+    return rows, series
+
+
+def plot_runs(series: list[dict], path: Path, title: str) -> Path:
+    n_runs = len(series)
+    n = series[0]["psi_meas"].shape[1]
+    fig, axes = plt.subplots(n_runs, 1, figsize=(10, 2.4 * n_runs), squeeze=False)
+    for ax, s in zip(axes[:, 0], series):
+        for i in range(n):
+            ax.plot(s["t"], s["psi_meas"][:, i], ".", ms=1.5, color=f"C{i}")
+            ax.plot(s["t"], s["psi_model"][:, i], "-", lw=0.9, color=f"C{i}", label=f"$\\psi_{i + 1}$")
+        ax.set_ylabel("angle [rad]")
+        ax.set_title(f"{s['name']}: data (dots), model (lines), F_cr {s['fcr']:.3e} rad$^2$", fontsize=9)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[0, 0].legend(ncol=n, fontsize=8, loc="upper right")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_residual_series(series: list[dict], path: Path, title: str) -> Path:
+    n_runs = len(series)
+    n = series[0]["psi_meas"].shape[1]
+    fig, axes = plt.subplots(n_runs, 1, figsize=(10, 2.0 * n_runs), squeeze=False, sharex=False)
+    for ax, s in zip(axes[:, 0], series):
+        for i in range(n):
+            ax.plot(s["t"], s["residual"][:, i], lw=0.6, label=f"link {i + 1}")
+        ax.set_ylabel("residual [rad]")
+        ax.set_title(s["name"], fontsize=9)
+    axes[-1, 0].set_xlabel("t [s]")
+    axes[0, 0].legend(ncol=n, fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def identification_json(res: "IdentificationResult") -> dict:
+    runs, _ = run_table(res)
+    model_names = [p.name for p in res.structure.free]
+    return {
+        "fcr": res.fcr,
+        "optimizer": {"method": res.fit.method, "evaluations": res.fit.evaluations, "seconds": res.fit.seconds,
+                      "iterations": res.fit.iterations, "message": res.fit.message},
+        "gauge": res.structure.gauge,
+        "effects": [t.to_json() for t in res.structure.terms],
+        "parameters": parameter_table(res),
+        "runs": runs,
+        "uncertainty": {
+            "condition_number": res.uncertainty["condition_number"],
+            "undetermined_directions": res.uncertainty["undetermined_directions"],
+            "strong_correlations": strongest_correlations(res.uncertainty, model_names),
+            "residual_variance_rad2": res.uncertainty["residual_variance_rad2"],
+            "note": "standard errors assume white residuals; correlated residuals make them optimistic",
+        },
+        "history": res.fit.history,
+        "notes": res.notes,
+    }
+
+
+def markdown_parameters(rows: list[dict]) -> str:
+    lines = ["| parameter | value | unit | std. error | rel. |", "| --- | ---: | --- | ---: | ---: |"]
+    for r in rows:
+        se = "fixed" if not r["free"] else f"{r['standard_error']:.3g}"
+        rel = "" if r["relative_error"] is None else f"{100 * r['relative_error']:.2g} %"
+        lines.append(f"| {r['name']} | {r['value']:.6g} | {r['unit']} | {se} | {rel} |")
+    return "\n".join(lines)
+
+
+def write_identification_outputs(res: "IdentificationResult", cfg: ChainConfig, data: ExperimentSet, out: Path) -> dict:
+    doc = identification_json(res)
+    _, series = run_table(res)
+    model = model_document(res.structure, res.values, cfg, f"{cfg.name}-identified", res.x0s[0],
+                           f"identified on {data.folder}")
+    write_model_yaml(out / "identified_model.yaml", model)
+    plot_runs(series, out / "model_vs_data.png", "identified model against the data")
+    plot_residual_series(series, out / "residuals.png", "residuals (model - data)")
+    doc["files"] = ["identified_model.yaml", "model_vs_data.png", "residuals.png", "report.md"]
+    (out / "report.json").write_text(json.dumps(doc, indent=2))
+    md = [f"# Identification of `{cfg.name}` on `{data.folder}`", "",
+          f"F_cr = **{res.fcr:.4e} rad²** (mean square angle deviation per sample and link), "
+          f"{res.fit.method}, {res.fit.evaluations:.0f} whole-data simulations, {res.fit.seconds:.1f} s.", ""]
+    md += [f"- {n}" for n in res.notes] + ["", "## Parameters (SI)", "", markdown_parameters(doc["parameters"]), ""]
+    if doc["uncertainty"]["undetermined_directions"]:
+        md += ["Directions the data do not determine:", ""]
+        md += [f"- {d['direction']} (singular value ratio {d['singular_value_ratio']:.1e})"
+               for d in doc["uncertainty"]["undetermined_directions"]] + [""]
+    if doc["uncertainty"]["strong_correlations"]:
+        md += ["Strongly correlated pairs (|r| >= 0.95): " + ", ".join(
+            f"{c['a']}–{c['b']} ({c['correlation']:+.3f})" for c in doc["uncertainty"]["strong_correlations"][:10]), ""]
+    md += ["## Runs", "", "| run | F_cr [rad²] | fit % per link |", "| --- | ---: | --- |"]
+    md += [f"| {r['name']} | {r['fcr']:.3e} | {', '.join(f'{f:.1f}' for f in r['fit_percent'])} |" for r in doc["runs"]]
+    md += ["", "![model vs data](model_vs_data.png)", "", "![residuals](residuals.png)", ""]
+    (out / "report.md").write_text("\n".join(md))
+    return doc

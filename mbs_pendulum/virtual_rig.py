@@ -1,0 +1,158 @@
+"""A virtual rig: paper-style experiment folders written from a (secret) true model.
+
+The design follows section 5 of the paper: periodic runs at f = 0.2, 0.35, 0.6, 0.85 and
+1.1 Hz recorded for 20 s after the transient, and one decaying run that starts on the
+0.5 Hz attractor and has its forcing switched off after a few seconds (24 s in all);
+q = 1.718 N m. The drive is digital: the control u is held on the sample clock, so the
+recorded u is exactly the signal that drove the (virtual) pendulum. A listed frequency
+whose response is not periodic is replaced by the nearest one (steps of 0.01 Hz) that is.
+The recorded angles get sensor offsets (if the true model has them), Gaussian noise and
+quantisation; the effects of the true model are written nowhere but in what it does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from analytic import ChainModel, RecordedForcing, SquareWave, integrate
+
+from .config import ChainConfig
+from .data import write_manifest, write_run_csv
+
+PAPER_FREQUENCIES_HZ = (0.2, 0.35, 0.6, 0.85, 1.1)
+
+
+@dataclass
+class RigDesign:
+    periodic_hz: tuple[float, ...] = PAPER_FREQUENCIES_HZ
+    record_s: float = 20.0
+    transient_s: float = 60.0
+    decaying_hz: float | None = 0.5
+    decaying_record_s: float = 24.0
+    decaying_forced_s: float = 4.0
+    sample_rate_hz: float = 100.0
+    noise_rad: float = 5e-4
+    quantisation_rad: float = 2 * math.pi / 4096
+    amplitude_nm: float = 1.718
+    seed: int = 0
+    periodicity_tol_rad: float = 1e-3
+    max_shift_hz: float = 0.1
+    notes: list[str] = field(default_factory=list)
+
+
+def _with_forcing(model: ChainModel, forcing) -> ChainModel:
+    return ChainModel(model.lumped, model.resistance, forcing, model.effects)
+
+
+def sampled_square(f_hz: float, q: float, dq: float, t: np.ndarray, t_offset: float) -> np.ndarray:
+    """u_k of the digital drive at sample times t (+ offset into the forcing's time)."""
+    sq = SquareWave(q, 2 * math.pi * f_hz)
+    return np.array([sq.control(tk + t_offset + 1e-12) for tk in t])
+
+
+def period_of_response(model: ChainModel, x0: np.ndarray, f_hz: float, transient_s: float, dt: float,
+                       tol: float, max_period: int = 12) -> tuple[int | None, np.ndarray]:
+    """Simulate the transient, then 3 max_period forcing periods; the smallest k <= max_period
+    with |P^k(x) - x| < tol on the stroboscopic samples (None if none), and the final state."""
+    T = 1.0 / f_hz
+    n_per = 3 * max_period
+    t = np.arange(0.0, transient_s + n_per * T + dt / 2, dt)
+    u = sampled_square(f_hz, 1.0, 0.0, t, 0.0)
+    q = getattr(model.forcing, "amplitude_nm", 1.718)
+    dq = getattr(model.forcing, "asymmetry_nm", 0.0)
+    m = _with_forcing(model, RecordedForcing(t, u, q, dq))
+    strobe_t = transient_s + np.arange(n_per + 1) * T
+    tr = integrate(m, x0, np.concatenate([t[:1], strobe_t]), rtol=1e-10, atol=1e-12)
+    s = tr.psi[1:]
+    for k in range(1, max_period + 1):
+        if np.max(np.abs(s[k:] - s[:-k])) < tol:
+            return k, tr.x[-1]
+    return None, tr.x[-1]
+
+
+def _measure(psi: np.ndarray, design: RigDesign, offset: np.ndarray | None, rng: np.random.Generator) -> np.ndarray:
+    y = psi + (0.0 if offset is None else offset)
+    if design.noise_rad > 0:
+        y = y + rng.normal(0.0, design.noise_rad, y.shape)
+    if design.quantisation_rad > 0:
+        y = np.round(y / design.quantisation_rad) * design.quantisation_rad
+    return y
+
+
+def record_periodic(model: ChainModel, f_hz: float, design: RigDesign, rng: np.random.Generator,
+                    offset: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, u, psi_measured) of a run recorded after the transient at f_hz (t from 0)."""
+    dt = 1.0 / design.sample_rate_hz
+    n = model.n_links
+    t_all = np.arange(0.0, design.transient_s + design.record_s + dt / 2, dt)
+    u_all = sampled_square(f_hz, 1.0, 0.0, t_all, 0.0)
+    q = design.amplitude_nm
+    dq = getattr(model.forcing, "asymmetry_nm", 0.0)
+    m = _with_forcing(model, RecordedForcing(t_all, u_all, q, dq))
+    tr = integrate(m, np.zeros(2 * n), t_all, rtol=1e-10, atol=1e-12)
+    k0 = int(round(design.transient_s / dt))
+    t = t_all[k0:] - t_all[k0]
+    return t, u_all[k0:], _measure(tr.psi[k0:], design, offset, rng)
+
+
+def record_decaying(model: ChainModel, design: RigDesign, rng: np.random.Generator,
+                    offset: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    dt = 1.0 / design.sample_rate_hz
+    n = model.n_links
+    f = float(design.decaying_hz)
+    T_on = design.transient_s + design.decaying_forced_s
+    t_all = np.arange(0.0, design.transient_s + design.decaying_record_s + dt / 2, dt)
+    u_all = sampled_square(f, 1.0, 0.0, t_all, 0.0)
+    u_all[t_all >= T_on] = 0.0
+    dq = getattr(model.forcing, "asymmetry_nm", 0.0)
+    m = _with_forcing(model, RecordedForcing(t_all, u_all, design.amplitude_nm, dq))
+    tr = integrate(m, np.zeros(2 * n), t_all, rtol=1e-10, atol=1e-12)
+    k0 = int(round(design.transient_s / dt))
+    return t_all[k0:] - t_all[k0], u_all[k0:], _measure(tr.psi[k0:], design, offset, rng)
+
+
+def nearest_periodic_frequency(model: ChainModel, f_hz: float, design: RigDesign) -> tuple[float, int | None]:
+    dt = 1.0 / design.sample_rate_hz
+    steps = int(round(design.max_shift_hz / 0.01))
+    for s in range(0, steps + 1):
+        for f in ((f_hz,) if s == 0 else (f_hz - 0.01 * s, f_hz + 0.01 * s)):
+            if f <= 0:
+                continue
+            k, _ = period_of_response(model, np.zeros(2 * model.n_links), f, design.transient_s, dt,
+                                      design.periodicity_tol_rad)
+            if k is not None:
+                return round(f, 4), k
+    return f_hz, None
+
+
+def write_virtual_rig(truth: ChainConfig, out: str | Path, design: RigDesign | None = None) -> Path:
+    """Write an experiment folder from the true model; returns the folder."""
+    design = design or RigDesign()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(design.seed)
+    model, offset = truth.model, truth.sensor_offset_rad
+    entries = []
+    for f in design.periodic_hz:
+        f_used, period = nearest_periodic_frequency(model, f, design)
+        if f_used != f:
+            design.notes.append(f"{f} Hz is not periodic; used {f_used} Hz")
+        if period is None:
+            design.notes.append(f"no periodic response within {design.max_shift_hz} Hz of {f} Hz; recorded anyway")
+        t, u, psi = record_periodic(model, f_used, design, rng, offset)
+        name = f"periodic_{f_used:.2f}Hz"
+        write_run_csv(out / f"{name}.csv", t, psi, None, u.astype(int), comment=f"virtual rig, period {period}")
+        entries.append({"name": name, "file": f"{name}.csv", "kind": "periodic", "frequency_hz": f_used})
+    if design.decaying_hz:
+        t, u, psi = record_decaying(model, design, rng, offset)
+        name = f"decaying_{design.decaying_hz:.2f}Hz"
+        write_run_csv(out / f"{name}.csv", t, psi, None, u.astype(int), comment="virtual rig, forcing switched off")
+        entries.append({"name": name, "file": f"{name}.csv", "kind": "decaying", "frequency_hz": design.decaying_hz})
+    write_manifest(out, model.n_links, entries, rig="virtual rig: " + (truth.spec.description or truth.name),
+                   sample_rate_hz=design.sample_rate_hz, amplitude_nm=design.amplitude_nm,
+                   source="mbs-pendulum virtual rig" + ("; " + "; ".join(design.notes) if design.notes else ""))
+    return out
