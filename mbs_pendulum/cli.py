@@ -1,4 +1,4 @@
-"""Command line: ``mbs-pendulum simulate|crosscheck CONFIG``.
+"""Command line: ``mbs-pendulum simulate|crosscheck|identify|close-loop|predict|virtual-rig``.
 
 CONFIG is a YAML path or a bundled preset's name (a1, b1, c1). Errors in the input are
 printed as one line naming the field, file or line, with exit code 2.
@@ -61,6 +61,117 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
     return 0
 
 
+def _start_model(data_dir: str, model: str | None, data_links: int, overrides: dict[str, Any]):
+    """The starting model: --model, else the folder's published model, else C1 for 3 links."""
+    from .config import build_config, load_config
+    from .errors import ConfigError
+    from .published import published_config
+
+    if model:
+        return load_config(model, overrides)
+    if (Path(data_dir) / "published_model.yaml").is_file():
+        doc = published_config(data_dir, data_links)
+        # a start for the C1 structure: small dry friction, a smooth law
+        doc["resistance"].update({"dry_torque": [1e-4] * data_links, "eps_s": [10.0] * data_links})
+        from .config import apply_overrides
+
+        return build_config(apply_overrides(doc, overrides), source=str(Path(data_dir) / "published_model.yaml"))
+    if data_links == 3:
+        return load_config("c1", overrides)
+    raise ConfigError("--model", f"no starting model for {data_links}-link data: give --model CONFIG")
+
+
+def _split_holdout(data, fraction: float):
+    n = len(data.runs)
+    k = int(round(fraction * n)) if fraction > 0 else 0
+    if k >= n:
+        raise MbsPendulumError(f"--holdout {fraction} leaves no run to fit ({n} runs)")
+    fit = [r.name for r in data.runs[: n - k]]
+    held = [r.name for r in data.runs[n - k:]]
+    return fit, held
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from .data import read_experiments
+    from .ident.identify import identify
+
+    data = read_experiments(args.data_dir)
+    cfg = _start_model(args.data_dir, args.model, data.links, _parse_set(args.set))
+    fit_runs, held = _split_holdout(data, args.holdout)
+    res = identify(cfg, data, args.out, args.optimizer, args.resume, args.quiet, fit_runs)
+    print(f"identified {cfg.name} on {len(fit_runs)} runs: F_cr {res.fcr:.4e} rad^2 "
+          f"({res.fit.evaluations:.0f} evaluations, {res.fit.seconds:.1f} s); wrote {args.out}/report.md")
+    return 0
+
+
+def cmd_close_loop(args: argparse.Namespace) -> int:
+    from .config import load_config
+    from .data import read_experiments
+    from .ident.closeloop import CloseLoopSettings, close_loop
+    from .ident.closeloop_report import write_closeloop_outputs
+    from .predict import predict
+
+    data = read_experiments(args.data_dir)
+    cfg = _start_model(args.data_dir, args.model, data.links, _parse_set(args.set))
+    fit_runs, held = _split_holdout(data, args.holdout)
+    settings = CloseLoopSettings(max_effects=args.max_effects)
+    res = close_loop(cfg, data, settings, args.quiet, fit_runs)
+    out = Path(args.out)
+    extra = {"fit_runs": fit_runs, "holdout_runs": held}
+    write_closeloop_outputs(res, cfg, data, out, extra)
+    if held:
+        hold = {"base": predict(load_config(out / "base_model.yaml"), data, held),
+                "final": predict(load_config(out / "final_model.yaml"), data, held)}
+        if (Path(args.data_dir) / "published_model.yaml").is_file():
+            from .config import build_config
+            from .published import published_config
+
+            hold["published"] = predict(build_config(published_config(args.data_dir, data.links)), data, held)
+        import json
+
+        doc = json.loads((out / "report.json").read_text())
+        doc["holdout"] = {k: {"rms_rad": v["rms_rad"], "runs": v["runs"]} for k, v in hold.items()}
+        (out / "report.json").write_text(json.dumps(doc, indent=2))
+        with open(out / "report.md", "a") as fh:
+            fh.write("\n## Held-out runs (open-loop prediction, RMS angle error)\n\n| model | RMS [rad] |\n| --- | ---: |\n")
+            for k, v in hold.items():
+                fh.write(f"| {k} | {v['rms_rad']:.4e} |\n")
+    print(f"close-loop: verdict {res.verdict}; effects {[t.label() for t in res.accepted] or 'none'}; "
+          f"F_cr {res.base.fcr:.3e} -> {res.final.fcr:.3e} rad^2 (floor {res.noise_floor:.3e}); wrote {out}/report.md")
+    return 0
+
+
+def cmd_predict(args: argparse.Namespace) -> int:
+    from .config import load_config
+    from .data import read_experiments
+    from .predict import predict
+
+    data = read_experiments(args.data_dir)
+    cfg = load_config(args.model)
+    res = predict(cfg, data)
+    if args.json:
+        print(json.dumps(res, indent=2))
+    else:
+        print(f"{cfg.name} on {args.data_dir}: RMS {res['rms_rad']:.4e} rad over {len(res['runs'])} runs")
+        for r in res["runs"]:
+            print(f"  {r['name']:24s} {r['rms_rad']:.4e} rad  ({r['duration_s']:.1f} s)")
+    return 0
+
+
+def cmd_virtual_rig(args: argparse.Namespace) -> int:
+    from .config import load_config
+    from .virtual_rig import RigDesign, write_virtual_rig
+
+    cfg = load_config(args.config, _parse_set(args.set))
+    freqs = tuple(float(f) for f in args.frequencies.split(",")) if args.frequencies else RigDesign().periodic_hz
+    d = RigDesign(periodic_hz=freqs, record_s=args.record_s, transient_s=args.transient_s,
+                  sample_rate_hz=args.sample_rate_hz, noise_rad=args.noise_rad, seed=args.seed,
+                  decaying_hz=None if args.no_decaying else 0.5)
+    out = write_virtual_rig(cfg, args.out, d)
+    print(f"wrote {out}/experiments.yaml" + (" (" + "; ".join(d.notes) + ")" if d.notes else ""))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mbs-pendulum", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
@@ -82,6 +193,43 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--seed", type=int, default=0)
     c.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     c.set_defaults(func=cmd_crosscheck)
+
+    for name, func, hlp in (("identify", cmd_identify, "identify parameters and initial conditions from data"),
+                            ("close-loop", cmd_close_loop, "identify, find the missing effect, add it, report")):
+        i = sub.add_parser(name, help=hlp)
+        i.add_argument("data_dir", help="experiment folder (experiments.yaml + CSV runs)")
+        i.add_argument("--model", default=None, help="starting model CONFIG (default: the folder's published "
+                                                     "model, else c1 for 3 links)")
+        i.add_argument("--out", required=True, help="output folder")
+        i.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
+        i.add_argument("--holdout", type=float, default=0.0,
+                       help="fraction of the runs (the last ones) kept out of the fit")
+        i.add_argument("--quiet", action="store_true", help="no progress lines")
+        if name == "identify":
+            i.add_argument("--optimizer", choices=["least_squares", "paper_simplex"], default=None)
+            i.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json")
+        else:
+            i.add_argument("--max-effects", type=int, default=3)
+        i.set_defaults(func=func)
+
+    pr = sub.add_parser("predict", help="open-loop prediction of every run of a data folder")
+    pr.add_argument("model", help="model YAML (e.g. an identified_model.yaml)")
+    pr.add_argument("data_dir")
+    pr.add_argument("--json", action="store_true")
+    pr.set_defaults(func=cmd_predict)
+
+    v = sub.add_parser("virtual-rig", help="write a paper-style experiment folder from a (true) model")
+    v.add_argument("config")
+    v.add_argument("--out", required=True)
+    v.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
+    v.add_argument("--frequencies", default=None, help="comma-separated forcing frequencies [Hz]")
+    v.add_argument("--record-s", type=float, default=20.0)
+    v.add_argument("--transient-s", type=float, default=100.0)
+    v.add_argument("--sample-rate-hz", type=float, default=100.0)
+    v.add_argument("--noise-rad", type=float, default=5e-4)
+    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--no-decaying", action="store_true")
+    v.set_defaults(func=cmd_virtual_rig)
     return p
 
 

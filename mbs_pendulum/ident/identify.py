@@ -123,6 +123,7 @@ class IdentificationResult:
     x0s: list[np.ndarray]
     uncertainty: dict
     notes: list[str]
+    jacobian: np.ndarray | None = None
 
     @property
     def fcr(self) -> float:
@@ -154,7 +155,7 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
                                   [f"omega{i}_0" for i in range(1, problem.n + 1)]][: problem.n_unknowns - problem.n_model]
     unc = parameter_uncertainty(J, problem.residuals(fit.z), names, problem.z_scale())
     fitted = structure.with_values(values)
-    return IdentificationResult(fitted, problem, fit, values, x0s_fit, unc, [])
+    return IdentificationResult(fitted, problem, fit, values, x0s_fit, unc, [], J)
 
 
 def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: str | None = None,

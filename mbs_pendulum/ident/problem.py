@@ -197,14 +197,15 @@ class IdentificationProblem:
         r = self.residuals(z)
         return float(r @ r / r.size)
 
-    def jacobian(self, z: np.ndarray, rel_step: float = 1e-6) -> np.ndarray:
-        """Forward differences, h_i = rel_step max(|z_i|, 1) in scaled units."""
+    def jacobian(self, z: np.ndarray, rel_step: float = 1e-6, columns: list[int] | None = None) -> np.ndarray:
+        """Forward differences, h_i = rel_step max(|z_i|, 1) in scaled units (only ``columns``
+        if given; the others stay zero)."""
         r0 = self.residuals(z)
         values, x0s = self.unpack(z)
         J = np.zeros((r0.size, z.size))
         lo, hi = self.bounds()
         offsets = np.cumsum([0] + [r.n_samples * self.n for r in self.runs])
-        for i in range(z.size):
+        for i in range(z.size) if columns is None else columns:
             h = rel_step * max(abs(z[i]), 1.0)
             if z[i] + h > hi[i]:
                 h = -h

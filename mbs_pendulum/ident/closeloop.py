@@ -1,0 +1,166 @@
+"""`close-loop`: identify, read the residual, add the missing effect that explains it, repeat.
+
+1. Fit the base structure (the config's, C1 by default) and estimate the noise floor from
+   the data alone (``residuals.noise_floor``: the F_cr a perfect model would reach).
+2. If F_cr <= ``floor_factor`` x floor, stop: verdict ``none``.
+3. Rank every library term not in the model by a score test: with the current Jacobian
+   J and the new term's columns J_e (finite differences at zero amplitude), the
+   Gauss-Newton reduction of the criterion from adding the term,
+       score = (||r||^2 - min_d ||r - [J J_e] d||^2) / (||r||^2 - m floor),
+   i.e. the predicted share of the excess residual (above the noise) it explains.
+4. Re-fit the ``top`` best-scored terms in full (warm start) and keep the one with the
+   lowest F_cr if it explains at least ``min_share`` of the excess (measured, not
+   predicted) and lowers F_cr by at least ``min_drop``; else stop.
+5. Verdict: ``effect_found`` if the effects added bring F_cr to <= floor_factor x floor;
+   otherwise ``unexplained``, with the residual localised (link, state variable) and
+   any partial improvement reported but not claimed as the missing physics.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..config import ChainConfig
+from ..data import ExperimentSet
+from ..residuals import noise_floor, state_bins
+from .identify import IdentificationResult, build_structure, fit_structure, print_progress
+from .parameters import EffectTerm
+from .problem import IdentificationProblem, RunData, prepare_runs
+
+
+@dataclass
+class CloseLoopSettings:
+    floor_factor: float = 1.5
+    min_share: float = 0.3
+    min_drop: float = 0.05
+    top: int = 3
+    max_effects: int = 3
+    max_iterations: int = 40
+    screen_iterations: int = 15
+
+
+@dataclass
+class CloseLoopResult:
+    base: IdentificationResult
+    final: IdentificationResult
+    accepted: list[EffectTerm]
+    verdict: str
+    noise_floor: float
+    rounds: list[dict] = field(default_factory=list)
+    localisation: dict | None = None
+    partial: list[EffectTerm] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def estimate_noise_floor(runs: list[RunData]) -> float:
+    """Sample-weighted mean of the per-run noise floors [rad^2]."""
+    w = np.array([r.n_samples for r in runs], float)
+    f = np.array([noise_floor(r.psi, float(np.median(np.diff(r.t)))) for r in runs])
+    return float(w @ f / w.sum())
+
+
+def score_terms(current: IdentificationResult, runs: list[RunData], candidates: list[EffectTerm],
+                floor: float) -> list[dict]:
+    """Score test of each candidate at the current fit (see the module docstring)."""
+    r = current.problem.residuals(current.fit.z)
+    J = current.jacobian
+    ssr, m = float(r @ r), r.size
+    excess = max(ssr - m * floor, 1e-300)
+    out = []
+    for term in candidates:
+        s = current.structure.with_term(term)
+        prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
+        z = prob.pack(s.values(), current.x0s)
+        new_cols = [i for i, p in enumerate(s.free) if p.name not in current.problem.free_names]
+        Jn = prob.jacobian(z, columns=new_cols)[:, new_cols]
+        A = np.hstack([J, Jn])
+        d, *_ = np.linalg.lstsq(A, r, rcond=None)
+        res_new = r - A @ d
+        predicted = (ssr - float(res_new @ res_new)) / excess
+        out.append({"name": term.name, **term.to_json(), "score": float(np.clip(predicted, 0.0, None)),
+                    "term": term})
+    return sorted(out, key=lambda d: -d["score"])
+
+
+def localise(res: IdentificationResult, runs: list[RunData]) -> dict:
+    """Where the residual lives: per-link share of the squared residual, and the (link,
+    state variable) whose bin means explain most of it."""
+    series = res.problem.per_run(res.fit.z)
+    n = res.structure.n
+    sq = np.zeros(n)
+    best = {"structure": -1.0}
+    for s, run in zip(series, runs):
+        e = s["residual"]
+        sq += np.nansum(e**2, axis=0)
+        dt = float(np.median(np.diff(run.t)))
+        omega = np.gradient(s["psi_model"], dt, axis=0)
+        period = 1.0 / run.frequency_hz if run.frequency_hz and run.u is not None else None
+        bins = state_bins(run.t, s["psi_model"], omega, run.u, e, period)
+        for link_key, per_var in bins.get("structure", {}).items():
+            for var, score in per_var.items():
+                if score is not None and np.isfinite(score) and score > best["structure"]:
+                    best = {"structure": float(score), "link": link_key, "variable": var, "run": run.name}
+    share = sq / max(sq.sum(), 1e-300)
+    return {"link_share": [float(x) for x in share], "worst_link": int(np.argmax(share)) + 1, "state": best}
+
+
+def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSettings | None = None,
+               quiet: bool = False, run_names: list[str] | None = None) -> CloseLoopResult:
+    settings = settings or CloseLoopSettings()
+    t_start = time.perf_counter()
+    say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
+    structure, notes = build_structure(cfg, data)
+    runs = prepare_runs(data, cfg.spec.identification.sample_rate_hz, run_names)
+    floor = estimate_noise_floor(runs)
+    progress = None if quiet else print_progress("  base ")
+    say(f"close-loop: {len(runs)} runs, noise floor {floor:.3e} rad^2; fitting the base model")
+    base = fit_structure(structure, runs, max_iterations=settings.max_iterations, progress=progress)
+    base.notes = notes
+    current = base
+    accepted: list[EffectTerm] = []
+    rounds: list[dict] = []
+    forced = data.amplitude_nm is not None
+    while len(accepted) < settings.max_effects and current.fcr > settings.floor_factor * floor:
+        candidates = current.structure.candidate_terms(forced)
+        ranked = score_terms(current, runs, candidates, floor)
+        say(f"  F_cr {current.fcr:.3e} = {current.fcr / floor:.2f} x floor; best scores: " +
+            ", ".join(f"{d['term'].label()} {d['score']:.2f}" for d in ranked[:5]))
+        tried = []
+        for cand in ranked[: settings.top]:
+            s = current.structure.with_term(cand["term"])
+            prob = IdentificationProblem(s, runs)
+            z0 = prob.pack(s.values(), current.x0s)
+            fit = fit_structure(s, runs, max_iterations=settings.screen_iterations, z0=z0)
+            tried.append((fit, cand))
+            say(f"    + {cand['term'].label()}: F_cr {fit.fcr:.3e}")
+        fit, cand = min(tried, key=lambda fc: fc[0].fcr)
+        excess = current.fcr - floor
+        share = (current.fcr - fit.fcr) / excess if excess > 0 else 0.0
+        drop = 1.0 - fit.fcr / current.fcr
+        rounds.append({"fcr_before": current.fcr,
+                       "ranked": [{k: v for k, v in d.items() if k != "term"} for d in ranked],
+                       "refits": [{"effect": c["term"].to_json(), "fcr": f.fcr} for f, c in tried],
+                       "chosen": cand["term"].to_json(), "explained_share": share, "fcr_drop": drop})
+        if share < settings.min_share or drop < settings.min_drop:
+            say(f"  no significant addition (best {cand['term'].label()}: {100 * share:.0f} % of the excess)")
+            break
+        accepted.append(cand["term"])
+        # polish the accepted model
+        s = fit.structure
+        prob = IdentificationProblem(s, runs)
+        current = fit_structure(s, runs, max_iterations=settings.max_iterations, z0=fit.fit.z)
+        current.notes = notes
+        say(f"  added {cand['term'].label()}: F_cr {current.fcr:.3e} ({current.fcr / floor:.2f} x floor)")
+    explained = current.fcr <= settings.floor_factor * floor
+    if not accepted:
+        verdict = "none" if explained else "unexplained"
+    else:
+        verdict = "effect_found" if explained else "unexplained"
+    loc = None if explained else localise(current, runs)
+    partial = [] if explained else list(accepted)
+    return CloseLoopResult(base, current, accepted if explained else [], verdict, floor, rounds, loc, partial,
+                           time.perf_counter() - t_start)

@@ -1,0 +1,131 @@
+"""Outputs of `close-loop`: report.json (the contract), report.md, figures, the final model YAML."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..config import ChainConfig  # noqa: E402
+from ..data import ExperimentSet  # noqa: E402
+from ..residual_plots import plot_state_bins, plot_whiteness  # noqa: E402
+from ..residuals import run_diagnostics  # noqa: E402
+from .closeloop import CloseLoopResult  # noqa: E402
+from .model_yaml import model_document, write_model_yaml  # noqa: E402
+from .report import markdown_parameters, parameter_table, plot_residual_series, run_table  # noqa: E402
+
+
+def plot_decay(base_series: dict, final_series: dict, path: Path, tail_fraction: float = 0.3) -> Path:
+    """Fig. 5 analogue: a run (the decaying one if any) with both models, and a zoom of its tail."""
+    t = base_series["t"]
+    n = base_series["psi_meas"].shape[1]
+    k0 = int((1 - tail_fraction) * t.size)
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5))
+    for ax, sl, title in ((axes[0], slice(None), "whole run"), (axes[1], slice(k0, None), "tail (zoom)")):
+        for i in range(n):
+            ax.plot(t[sl], base_series["psi_meas"][sl, i], ".", ms=2, color=f"C{i}", label=f"data $\\psi_{i + 1}$")
+            ax.plot(t[sl], base_series["psi_model"][sl, i], ":", lw=1.0, color=f"C{i}")
+            ax.plot(t[sl], final_series["psi_model"][sl, i], "-", lw=0.9, color=f"C{i}")
+        ax.set_title(f"{base_series['name']}: {title} — dots data, dotted base model, solid final model", fontsize=9)
+        ax.set_ylabel("angle [rad]")
+    axes[1].set_xlabel("t [s]")
+    axes[0].legend(ncol=n, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: ExperimentSet, out: Path,
+                            extra: dict | None = None) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    base_runs, base_series = run_table(res.base)
+    final_runs, final_series = run_table(res.final)
+    pick = next((k for k, s in enumerate(res.base.problem.runs) if s.kind == "decaying"), 0)
+    plot_decay(base_series[pick], final_series[pick], out / "fig5_decay.png")
+    plot_residual_series(base_series, out / "residuals_before.png", "residuals of the base model")
+    plot_residual_series(final_series, out / "residuals_after.png", "residuals of the final model")
+    # diagnostics of the base model on the run that points best at the effect
+    run = res.base.problem.runs[pick]
+    s = base_series[pick]
+    dt = float(np.median(np.diff(run.t)))
+    omega = np.gradient(s["psi_model"], dt, axis=0)
+    period = 1.0 / run.frequency_hz if run.frequency_hz and run.u is not None else None
+    model = res.base.structure.chain_model(res.base.values, run.u_t, run.u_full)
+    torque = None if run.u is None else np.array([model.forcing.value(tk) for tk in run.t])
+    diag = run_diagnostics(run.t, s["psi_meas"], s["psi_model"], omega, run.u, torque, model, period)
+    plot_whiteness(diag, out / "whiteness_before.png")
+    plot_state_bins(diag, out / "state_bins_before.png")
+    ranked = res.rounds[0]["ranked"] if res.rounds else []
+    doc = {
+        "verdict": res.verdict,
+        "effect_added": [t.to_json() for t in res.accepted],
+        "fcr_before": res.base.fcr,
+        "fcr_after": res.final.fcr,
+        "noise_floor_estimate": res.noise_floor,
+        "fcr_after_over_floor": res.final.fcr / res.noise_floor if res.noise_floor > 0 else None,
+        "effects_ranked": ranked,
+        "partial_effects": [t.to_json() for t in res.partial],
+        "localisation": res.localisation,
+        "parameters_before": parameter_table(res.base),
+        "parameters_after": parameter_table(res.final),
+        "runs_before": base_runs,
+        "runs_after": final_runs,
+        "fit_percent_before": {r["name"]: r["fit_percent"] for r in base_runs},
+        "fit_percent_after": {r["name"]: r["fit_percent"] for r in final_runs},
+        "rounds": res.rounds,
+        "seconds": res.seconds,
+        "notes": res.base.notes,
+        "diagnostics_base": {
+            "run": run.name,
+            "whiteness": [link["whiteness"] for link in diag["links"]],
+            "dominant_state_dependence": diag["state_bins"]["dominant"],
+            "equation_error": None if diag["equation_error"] is None else {
+                k: diag["equation_error"][k] for k in ("rms_nm", "noise_rms_nm", "rms_over_noise")},
+        },
+    }
+    if extra:
+        doc.update(extra)
+    model = model_document(res.final.structure, res.final.values, cfg, f"{cfg.name}-closed-loop", res.final.x0s[0],
+                           f"close-loop on {data.folder}: {res.verdict}")
+    write_model_yaml(out / "final_model.yaml", model)
+    write_model_yaml(out / "base_model.yaml", model_document(res.base.structure, res.base.values, cfg,
+                                                             f"{cfg.name}-base", res.base.x0s[0]))
+    (out / "report.json").write_text(json.dumps(doc, indent=2, default=float))
+    md = [f"# close-loop on `{data.folder}`", "",
+          f"**verdict: {res.verdict}**; effects added: "
+          f"{', '.join(t.label() for t in res.accepted) or 'none'}", "",
+          f"- F_cr before {res.base.fcr:.4e} rad², after {res.final.fcr:.4e} rad², noise floor "
+          f"{res.noise_floor:.4e} rad² (after / floor = {res.final.fcr / res.noise_floor:.2f})",
+          f"- {res.seconds:.1f} s in all"]
+    if res.partial:
+        md.append(f"- partial improvement by {', '.join(t.label() for t in res.partial)} did not reach the floor: "
+                  "not claimed as the missing effect")
+    if res.localisation:
+        st = res.localisation["state"]
+        md.append(f"- residual localised: link {res.localisation['worst_link']} carries "
+                  f"{100 * max(res.localisation['link_share']):.0f} % of it; strongest state dependence "
+                  f"{st.get('link')} vs {st.get('variable')} (structure {st.get('structure', 0):.2f})")
+    md += [f"- {n}" for n in res.base.notes]
+    if ranked:
+        md += ["", "## Candidate effects (score test at the base fit)", "", "| effect | where | score |",
+               "| --- | --- | ---: |"]
+        for d in ranked[:12]:
+            where = next((f"{k} {d[k]}" for k in ("joint", "link", "channel") if k in d), "")
+            md.append(f"| {d['name']} | {where} | {d['score']:.3f} |")
+    md += ["", "## Parameters before", "", markdown_parameters(doc["parameters_before"]), "",
+           "## Parameters after", "", markdown_parameters(doc["parameters_after"]), "",
+           "## Fit % per run (before → after)", "", "| run | before | after |", "| --- | --- | --- |"]
+    for b, a in zip(base_runs, final_runs):
+        md.append(f"| {b['name']} | {', '.join(f'{x:.1f}' for x in b['fit_percent'])} | "
+                  f"{', '.join(f'{x:.1f}' for x in a['fit_percent'])} |")
+    md += ["", "![Fig. 5 analogue](fig5_decay.png)", "", "![residuals before](residuals_before.png)", "",
+           "![residuals after](residuals_after.png)", "", "Diagnostics of the base model that point at the effect:", "",
+           "![whiteness](whiteness_before.png)", "", "![state bins](state_bins_before.png)", ""]
+    (out / "report.md").write_text("\n".join(md))
+    return doc
