@@ -462,9 +462,11 @@ def build_config(raw: Any, source: str | None = None, base: Path | None = None) 
             raise ConfigError("initial.omega_rad_s", f"expected {n} entries, got {len(init.omega_rad_s)}", source)
         omega = np.array(init.omega_rad_s, dtype=float)
     sim = spec.simulation
-    n_samples = int(round((sim.t_end_s - sim.t_start_s) * sim.sample_rate_hz)) + 1
-    if n_samples > 50_000_000:
-        raise ConfigError("simulation.sample_rate_hz", f"{n_samples} samples is too many", source)
+    samples = (sim.t_end_s - sim.t_start_s) * sim.sample_rate_hz
+    if not np.isfinite(samples) or samples > 5e7:
+        raise ConfigError("simulation.t_end_s", f"{samples:.3g} output samples "
+                          "((t_end_s - t_start_s) x sample_rate_hz) is too many (limit 5e7)", source)
+    n_samples = int(round(samples)) + 1
     t_eval = sim.t_start_s + np.arange(n_samples) / sim.sample_rate_hz
     t_eval[-1] = min(t_eval[-1], sim.t_end_s)
     return ChainConfig(

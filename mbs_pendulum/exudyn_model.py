@@ -29,6 +29,49 @@ whose parameters are named ``exudyn.symbolic.Real`` variables, changed in place 
 per segment: the solver is restarted at every switching instant, so a jump costs no
 accuracy.
 
+Model effects (``analytic.dynamics.Effects``)
+---------------------------------------------
+With w_j = q_dot_j, phi_j = q_j and psi_dot_i = q_dot_1 + ... + q_dot_i, the effect terms
+enter Q with the signs and definitions of ``analytic.dynamics``: joint torques act on q_j
+directly, a torque tau_i on the ABSOLUTE angle i maps to Q = T^T tau, Q_j = sum_{i>=j} tau_i:
+
+    Stribeck    Q_j -= Ts_j exp(-(w_j / vs_j)^2) (2/pi) arctan(eps_j w_j)     [symbolic]
+    stiffness   Q_j -= k_j (q_j - phi0_j)                                     [symbolic]
+    air drag    Q_j += sum_{i>=j} -kd_i |psi_dot_i| psi_dot_i                 [symbolic]
+    motor lag   the drive torque on q_1 is tau_m(t) instead of M_e(t)       [symbolic, closed form]
+    load fric.  Q_j -= mu_j |F_j| (2/pi) arctan(eps_j w_j)                    [Python]
+
+An effect group that is on enters the expression for every joint/link (a zero parameter
+gives a zero term; Ts_j = 0 uses vs_j = 1 to avoid 0/0); with no effect on, the user
+function is exactly the one above.
+
+Motor lag, tau_m' = (M_e(t) - tau_m) / T_lag, tau_m(t0) = M_e(t0) (or x0[2n]): the ODE is
+linear and on a segment [a, b] between switches M_e = tau_seg + q sin(omega t + phi), so
+
+    tau_m(t) = tau_seg + A sin(omega t + phi - delta) + C exp(-(t - a) / T_lag)
+    A = q / sqrt(1 + (omega T_lag)^2),  delta = atan(omega T_lag),
+    C = tau_m(a) - tau_seg - A sin(omega a + phi - delta)
+
+for the square wave, the recorded control and the sine alike. It is a time function of the
+user force (the sine variables hold A and phi - delta, plus the transient C exp(...) with C
+and a set per segment), not an extra ODE1 coordinate; tau_m is carried exactly across
+switches and returned as the last column of x (2n + 1 columns), like analytic's extra state.
+
+Load-dependent friction takes analytic's one fixed-point step: Q0 = Q without the load term,
+the accelerations without it q_ddot0 = -M(q)^{-1} LHS(q, q_dot, t) from the ENGINE
+(``mbs.ComputeItem(tree, MassMatrix)`` and ``(tree, ODE2LHS)`` at the solver's stage state;
+ODE2LHS calls the user function again, and that nested call returns Q0), psi_ddot0 = T q_ddot0,
+
+    F_j = sum_{i>=j} a_i e''_i + m_j^tail sum_{i<j} l_i e''_i + m_j^tail (0, g),
+    e''_i = psi_ddot0_i (cos psi_i, sin psi_i) - psi_dot_i^2 (sin psi_i, -cos psi_i),
+
+with a_i = M_i / g (M_i of the lumped set), m_j^tail, l_i and g from ``Effects``, and then
+Q_j = Q0_j - mu_j |F_j| (2/pi) arctan(eps_j w_j). It needs the mass matrix, so with load
+friction on the whole user function is the Python one (``symbolic`` is then False).
+
+Forcing asymmetry (``asymmetry_nm`` of the square wave / recorded control) is part of the
+piecewise-constant level tau_seg = ``segment_value`` and needs nothing else.
+
 Integration and output
 ----------------------
 Each segment between switches is one DOPRI5 run. Sensors store (q, q_dot, q_ddot) after
@@ -63,6 +106,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from analytic import ChainModel, IntegrationError, PhysicalChain, Trajectory
 from analytic import lumped_from_physical, physical_from_lumped
+from analytic.dynamics import Effects
 
 Array = NDArray[np.float64]
 
@@ -187,8 +231,12 @@ class ForceParameters:
 
     @classmethod
     def from_model(cls, model: ChainModel) -> "ForceParameters":
+        """With motor lag, ``sine`` is the lagged drive's steady sine (A, omega, phi - delta)."""
         r = model.resistance
         q, w, ph = model.forcing.sine_parameters()
+        lag = float(model.effects.motor_lag_s) if model.effects is not None else 0.0
+        if lag > 0.0:
+            q, w, ph = lagged_sine(float(q), float(w), float(ph), lag)
         return cls(
             [float(v) for v in r.dry_torque_nm], [float(v) for v in r.eps_s],
             [float(v) for v in r.viscous_nms], (float(q), float(w), float(ph)),
@@ -225,10 +273,89 @@ def check_physical(model: ChainModel, physical: PhysicalChain) -> None:
         )
 
 
-def _check_supported(model: ChainModel) -> None:
-    effects = getattr(model, "effects", None)
-    if effects is not None and getattr(effects, "active", False):
-        raise NotImplementedError("ExudynChain models eq. 3 and the forcing only; model.effects must be off")
+def lagged_sine(q: float, omega: float, phi: float, lag_s: float) -> tuple[float, float, float]:
+    """Steady response (A [N m], omega, phi - delta) of tau' = (q sin(omega t + phi) - tau) / T_lag:
+    A = q / sqrt(1 + (omega T)^2), delta = atan(omega T)."""
+    wt = omega * lag_s
+    return q / math.sqrt(1.0 + wt * wt), omega, phi - math.atan(wt)
+
+
+@dataclass
+class EffectParameters:
+    """The terms of ``analytic.dynamics.Effects`` in the engine's form (module docstring), SI,
+    as Python floats; the group switches fix the structure of the user function.
+
+    a_i = M_i / g [kg m] (lumped M, g of Effects), tail = m_j^tail [kg], ell = l_i [m] (NaN -> 0)
+    as in analytic's load-friction kernel; vs_j = 1 where Ts_j = 0 (zero term, no 0/0).
+    ``lag_c`` [N m] and ``lag_a`` [s] are the motor-lag transient C exp(-(t - a)/T_lag) of the
+    current segment.
+    """
+
+    stribeck: bool
+    stiffness: bool
+    drag: bool
+    load: bool
+    lag: bool
+    ts: list[float]
+    vs: list[float]
+    k: list[float]
+    phi0: list[float]
+    kd: list[float]
+    mu: list[float]
+    tail: list[float]
+    ell: list[float]
+    a: list[float]
+    g: float
+    lag_s: float
+    lag_c: float = 0.0
+    lag_a: float = 0.0
+
+    @classmethod
+    def from_model(cls, model: ChainModel) -> "EffectParameters | None":
+        """None if no effect is on; ValueError for an inconsistent Effects (as analytic)."""
+        e: Effects | None = model.effects
+        if e is None or not e.active:
+            return None
+        e.packed()  # analytic's validation (load friction needs tail masses and lengths)
+        ts, vs = e.vector("stribeck_torque_nm"), e.vector("stribeck_velocity_rad_s", 0.1)
+        vs = np.where(ts != 0.0, vs, 1.0)
+        mu = e.vector("load_friction_m")
+        k, kd = e.vector("joint_stiffness_nm_per_rad"), e.vector("air_drag_nms2")
+        g = float(e.gravity_mps2)
+
+        def fl(v: ArrayLike) -> list[float]:
+            return [float(x) for x in np.asarray(v, float)]
+
+        return cls(
+            stribeck=bool(np.any(ts)), stiffness=bool(np.any(k)), drag=bool(np.any(kd)),
+            load=bool(np.any(mu)), lag=float(e.motor_lag_s) > 0.0,
+            ts=fl(ts), vs=fl(vs), k=fl(k), phi0=fl(e.vector("joint_rest_angle_rad")), kd=fl(kd), mu=fl(mu),
+            tail=fl(e.vector("tail_mass_kg")), ell=fl(np.nan_to_num(e.vector("length_m"))),
+            a=fl(np.asarray(model.lumped.M, float) / g), g=g, lag_s=float(e.motor_lag_s),
+        )
+
+    @property
+    def signature(self) -> tuple[bool, bool, bool, bool, bool]:
+        """Which effect groups are on: (stribeck, stiffness, drag, load, lag)."""
+        return (self.stribeck, self.stiffness, self.drag, self.load, self.lag)
+
+    def assign(self, other: "EffectParameters") -> None:
+        """Copy other's values into this instance (user functions hold a reference to it)."""
+        self.__dict__.update(other.__dict__)
+
+    def values(self) -> dict[str, float]:
+        """Named scalar values of the symbolic variables of the groups that are on."""
+        out: dict[str, float] = {}
+        for j in range(len(self.ts)):
+            if self.stribeck:
+                out[f"Ts{j}"], out[f"vs{j}"] = self.ts[j], self.vs[j]
+            if self.stiffness:
+                out[f"k{j}"], out[f"phi0{j}"] = self.k[j], self.phi0[j]
+            if self.drag:
+                out[f"kd{j}"] = self.kd[j]
+        if self.lag:
+            out["lagc"], out["laga"], out["laginv"] = self.lag_c, self.lag_a, 1.0 / self.lag_s
+        return out
 
 
 # --------------------------------------------------------------------------------------
@@ -252,6 +379,92 @@ def python_force_function(p: ForceParameters) -> Callable[..., list[float]]:
     return force
 
 
+def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: Any) -> Callable[..., list[float]]:
+    """Python ``forceUserFunction`` with the model effects (module docstring); reads p and e
+    at every call. With load friction it asks the engine (``mbs.ComputeItem`` on ``tree``)
+    for M(q) and the LHS at the current stage state; the nested user-function call made by
+    ODE2LHS returns Q0, the force without the load term."""
+    atan, sin, cos, exp, sqrt = math.atan, math.sin, math.cos, math.exp, math.sqrt
+    mass_matrix, lhs = exu.ComputeItemType.MassMatrix, exu.ComputeItemType.ODE2LHS
+    solve = np.linalg.solve
+    nested: list[list[float] | None] = [None]
+
+    def force_without_load(t: float, q: list[float], q_t: list[float]) -> list[float]:
+        T, eps, c = p.dry_torque_nm, p.eps_s, p.viscous_nms
+        n = len(q_t)
+        out = [-(T[j] * TWO_OVER_PI * atan(eps[j] * w) + c[j] * w) for j, w in enumerate(q_t)]
+        if e.stribeck:
+            ts, vs = e.ts, e.vs
+            for j in range(n):
+                if ts[j] != 0.0:
+                    w = q_t[j]
+                    v = w / vs[j]
+                    out[j] -= ts[j] * exp(-v * v) * TWO_OVER_PI * atan(eps[j] * w)
+        if e.stiffness:
+            k, phi0 = e.k, e.phi0
+            for j in range(n):
+                out[j] -= k[j] * (q[j] - phi0[j])
+        if e.drag:
+            kd = e.kd
+            tau = []
+            pd = 0.0
+            for i in range(n):
+                pd += q_t[i]
+                tau.append(-kd[i] * abs(pd) * pd)
+            acc = 0.0
+            for j in range(n - 1, -1, -1):
+                acc += tau[j]
+                out[j] += acc
+        qs, ws, phis = p.sine
+        if qs != 0.0:
+            out[0] += qs * sin(ws * t + phis)
+        if e.lag:
+            out[0] += e.lag_c * exp(-(t - e.lag_a) / e.lag_s)
+        return out
+
+    def force(mbs: Any, t: float, itemNumber: int, q: list[float], q_t: list[float]) -> list[float]:
+        if nested[0] is not None:  # the call made by ComputeItem(ODE2LHS) below
+            return nested[0]
+        out = force_without_load(t, q, q_t)
+        if not e.load:
+            return out
+        nested[0] = out
+        try:
+            M = mbs.ComputeItem(tree, mass_matrix)
+            L = mbs.ComputeItem(tree, lhs)
+        finally:
+            nested[0] = None
+        acc = solve(M, -L).tolist()  # q_ddot0, without the load term
+        n = len(q_t)
+        exs, eys = [], []
+        psi = pd = pdd = 0.0
+        for i in range(n):
+            psi += q[i]
+            pd += q_t[i]
+            pdd += acc[i]
+            ci, si, w2 = cos(psi), sin(psi), pd * pd
+            exs.append(pdd * ci - w2 * si)
+            eys.append(pdd * si + w2 * ci)
+        a, tail, ell, mu, eps, g = e.a, e.tail, e.ell, e.mu, p.eps_s, e.g
+        sx, sy = [0.0] * n, [0.0] * n  # sum_{i>=j} a_i e''_i
+        accx = accy = 0.0
+        for i in range(n - 1, -1, -1):
+            accx += a[i] * exs[i]
+            accy += a[i] * eys[i]
+            sx[i], sy[i] = accx, accy
+        px = py = 0.0  # sum_{i<j} l_i e''_i
+        for j in range(n):
+            if mu[j] != 0.0:
+                fx = sx[j] + tail[j] * px
+                fy = sy[j] + tail[j] * (py + g)
+                out[j] -= mu[j] * sqrt(fx * fx + fy * fy) * TWO_OVER_PI * atan(eps[j] * q_t[j])
+            px += ell[j] * exs[j]
+            py += ell[j] * eys[j]
+        return out
+
+    return force
+
+
 @dataclass
 class SymbolicForce:
     """The symbolic ``forceUserFunction``: the expression tree and its named parameters.
@@ -267,8 +480,12 @@ class SymbolicForce:
     function: Any = None
     _keep: list[Any] = field(default_factory=list, repr=False)
 
+    #: effect groups in the expression (EffectParameters.signature), None: no effect terms
+    signature: tuple[bool, ...] | None = None
+
     @classmethod
-    def build(cls, mbs: Any, p: ForceParameters) -> "SymbolicForce":
+    def build(cls, mbs: Any, p: ForceParameters, e: EffectParameters | None = None) -> "SymbolicForce":
+        """The expression of Q; with e, the terms of its groups that are on (not load friction)."""
         esym = exu.symbolic
         n = len(p.dry_torque_nm)
         self = cls(n)
@@ -285,6 +502,12 @@ class SymbolicForce:
                 -(v[f"T{j}"] * k2p * esym.atan(v[f"eps{j}"] * q_t[j]) + v[f"c{j}"] * q_t[j]) for j in range(n)
             ]
             terms[0] = terms[0] + v["qs"] * esym.sin(v["ws"] * t + v["phis"])
+            if e is not None:
+                if e.load:
+                    raise ValueError("load-dependent friction needs the Python user function")
+                self.signature = e.signature
+                v.update({k: esym.Real(k, val) for k, val in e.values().items()})
+                terms = _symbolic_effect_terms(esym, terms, v, e, t, q, q_t, k2p)
             ret = esym.Vector(terms)
             fn_dict = {
                 "functionName": "chainJointForce",
@@ -302,10 +525,42 @@ class SymbolicForce:
         self._keep = [t, item, q, q_t, k2p, terms, ret, fn_dict]
         return self
 
-    def update(self, p: ForceParameters) -> None:
+    def update(self, p: ForceParameters, e: EffectParameters | None = None) -> None:
         """Change the parameters in place (named variables of the expression tree)."""
         for k, val in p.values().items():
             self.variables[k].SetValue(float(val))
+        if e is not None:
+            for k, val in e.values().items():
+                self.variables[k].SetValue(float(val))
+
+
+def _symbolic_effect_terms(
+    esym: Any, terms: list[Any], v: dict[str, Any], e: EffectParameters, t: Any, q: Any, q_t: Any, k2p: Any
+) -> list[Any]:
+    """Add the Stribeck, stiffness, air-drag and motor-lag terms (module docstring) to Q."""
+    n = len(terms)
+    terms = list(terms)
+    for j in range(n):
+        if e.stribeck:
+            r = q_t[j] / v[f"vs{j}"]
+            terms[j] = terms[j] - v[f"Ts{j}"] * esym.exp(-(r * r)) * k2p * esym.atan(v[f"eps{j}"] * q_t[j])
+        if e.stiffness:
+            terms[j] = terms[j] - v[f"k{j}"] * (q[j] - v[f"phi0{j}"])
+    if e.drag:
+        pd = q_t[0]
+        tau = []
+        for i in range(n):
+            if i > 0:
+                pd = pd + q_t[i]
+            tau.append(-v[f"kd{i}"] * esym.abs(pd) * pd)
+        acc = tau[n - 1]
+        for j in range(n - 1, -1, -1):
+            if j < n - 1:
+                acc = acc + tau[j]
+            terms[j] = terms[j] + acc
+    if e.lag:
+        terms[0] = terms[0] + v["lagc"] * esym.exp(-(t - v["laga"]) * v["laginv"])
+    return terms
 
 
 # --------------------------------------------------------------------------------------
@@ -337,6 +592,9 @@ class ExudynChain:
 
     ``simulate(x0, t_eval)`` integrates; ``set_model`` changes parameters in place;
     ``rhs(t, x)`` evaluates the engine's equations at one state (for checks).
+
+    Every term of ``analytic.dynamics.Effects`` is modelled (module docstring); with motor
+    lag the state is (psi, psi_dot, tau_m), 2n + 1 entries, as in ``analytic.integrate``.
     """
 
     #: the model's number of links fixes the tree; set_model with another n rebuilds
@@ -345,7 +603,7 @@ class ExudynChain:
     n_solves: int
     #: number of solver steps (accepted + rejected) since construction
     n_steps: int
-    #: True if the symbolic user function is in use
+    #: True if the symbolic user function is in use (False with load-dependent friction)
     symbolic: bool
 
     def __init__(
@@ -371,7 +629,7 @@ class ExudynChain:
 
     def _build(self, model: ChainModel, physical: PhysicalChain | None) -> None:
         """Create system, node, tree, user function and sensors for model.n_links links."""
-        _check_supported(model)
+        effects = EffectParameters.from_model(model)
         physical = physical_from_lumped(model.lumped) if physical is None else physical
         check_physical(model, physical)
         n = model.n_links
@@ -394,16 +652,16 @@ class ExudynChain:
             **TreeParameters.from_physical(physical).item_kwargs(),
         ))
         self._symbolic_force: SymbolicForce | None = None
+        self._effects: EffectParameters | None = None  # the instance the effect user functions read
+        self._effect_forces: dict[Any, Any] = {}  # signature (or "python") -> user function, kept alive
+        self._active_symbolic: SymbolicForce | None = None  # the effect SymbolicForce in use
+        self._installed: tuple[bool, ...] | None = None
         self.symbolic = False
-        if self._want_symbolic:
-            try:
-                self._symbolic_force = SymbolicForce.build(mbs, self._force)
-                mbs.SetObjectParameter(self._tree, "forceUserFunction", self._symbolic_force.function)
-                self.symbolic = True
-            except Exception as exc:  # pragma: no cover - builds without exudyn.symbolic
-                warnings.warn(f"symbolic user function unavailable ({exc}); using the Python one", RuntimeWarning)
-        if not self.symbolic:
-            mbs.SetObjectParameter(self._tree, "forceUserFunction", python_force_function(self._force))
+        if effects is not None:
+            self._install_effect_force(effects)
+        else:
+            self._install_plain_force()
+        self._installed = effects.signature if effects is not None else None
         ot = exu.OutputVariableType
         self._sensors = [
             mbs.AddSensor(SensorNode(
@@ -439,8 +697,12 @@ class ExudynChain:
         The tree's data are set only when ``physical`` is not the chain in use (identity);
         with physical=None and the same ``model.lumped`` object, the chain in use is kept
         (``physical_from_lumped`` runs a small optimisation, ~3 ms; pass ``physical`` to skip it).
+
+        Effects: parameters change in place; when the set of effect groups that are on changes,
+        another user function is set on the same tree (built once per set and kept; no
+        rebuild of the system).
         """
-        _check_supported(model)
+        effects = EffectParameters.from_model(model)
         if model.n_links != self.n_links:
             self._build(model, physical)
             return
@@ -453,9 +715,88 @@ class ExudynChain:
             for name, value in TreeParameters.from_physical(physical).item_kwargs().items():
                 self.mbs.SetObjectParameter(self._tree, name, value)
         self._force.assign(ForceParameters.from_model(model))
+        signature = effects.signature if effects is not None else None
+        if signature is None:
+            if self._installed is not None:  # back to the plain user function
+                self._install_plain_force()
+            elif self._symbolic_force is not None:
+                self._symbolic_force.update(self._force)
+        else:
+            self._install_effect_force(effects)
+        self._installed = signature
+        self.model, self.physical = model, physical
+
+    def _install_plain_force(self) -> None:
+        """The user function without effect terms (symbolic if wanted and available)."""
+        self.symbolic = False
+        if self._want_symbolic and self._symbolic_force is None:
+            try:
+                self._symbolic_force = SymbolicForce.build(self.mbs, self._force)
+            except Exception as exc:  # pragma: no cover - builds without exudyn.symbolic
+                warnings.warn(f"symbolic user function unavailable ({exc}); using the Python one", RuntimeWarning)
         if self._symbolic_force is not None:
             self._symbolic_force.update(self._force)
-        self.model, self.physical = model, physical
+            self.mbs.SetObjectParameter(self._tree, "forceUserFunction", self._symbolic_force.function)
+            self.symbolic = True
+        else:
+            self.mbs.SetObjectParameter(self._tree, "forceUserFunction", python_force_function(self._force))
+
+    def _install_effect_force(self, effects: EffectParameters) -> None:
+        """Set (or update in place) the user function with the effect terms of ``effects``.
+
+        Symbolic for Stribeck, stiffness, air drag and motor lag; Python with load friction
+        or when symbolic=False. One function per set of groups, built on first use and kept.
+        """
+        if self._effects is None:
+            self._effects = effects
+        else:
+            self._effects.assign(effects)
+        e = self._effects
+        key: Any = e.signature if (self._want_symbolic and not e.load) else "python"
+        fn = self._effect_forces.get(key)
+        if fn is None and key != "python":
+            try:
+                fn = SymbolicForce.build(self.mbs, self._force, e)
+            except Exception as exc:  # pragma: no cover - builds without exudyn.symbolic
+                warnings.warn(f"symbolic user function unavailable ({exc}); using the Python one", RuntimeWarning)
+                key = "python"
+                fn = self._effect_forces.get(key)
+        if fn is None:
+            fn = python_effect_force_function(self._force, e, self._tree)
+        self._effect_forces[key] = fn
+        if isinstance(fn, SymbolicForce):
+            fn.update(self._force, e)
+            self.mbs.SetObjectParameter(self._tree, "forceUserFunction", fn.function)
+            self._active_symbolic = fn
+            self.symbolic = True
+        else:
+            self.mbs.SetObjectParameter(self._tree, "forceUserFunction", fn)
+            self._active_symbolic = None
+            self.symbolic = False
+
+    def _set_lag_transient(self, a: float, c: float) -> None:
+        """Motor lag on the coming segment: tau_m(t) = steady(t) + c exp(-(t - a) / T_lag)."""
+        e = self._effects
+        assert e is not None
+        e.lag_a, e.lag_c = float(a), float(c)
+        if self._active_symbolic is not None:
+            v = self._active_symbolic.variables
+            v["laga"].SetValue(e.lag_a)
+            v["lagc"].SetValue(e.lag_c)
+
+    def _drive_steady(self, t: ArrayLike, tau_seg: float) -> Array:
+        """tau_seg + A sin(omega t + phi - delta) [N m]: the lagged drive without its transient."""
+        qs, ws, phis = self._force.sine
+        return tau_seg + qs * np.sin(ws * np.asarray(t, float) + phis)
+
+    @property
+    def n_state(self) -> int:
+        """2n (+1 with motor lag: the drive torque tau_m [N m] is the last state)."""
+        return 2 * self.n_links + (1 if self._lag_on else 0)
+
+    @property
+    def _lag_on(self) -> bool:
+        return self._installed is not None and self._installed[4]
 
     # ---------------------------------------------------------------- running
 
@@ -483,18 +824,29 @@ class ExudynChain:
     def rhs(self, t: float, x: ArrayLike) -> Array:
         """dx/dt = (psi_dot, psi_ddot) [rad/s, rad/s^2] of the ENGINE's model at time t [s] and
         absolute state x = (psi, psi_dot), the forcing evaluated like ``ChainModel.rhs``:
-        psi_ddot = T M_tree(q)^{-1} f_tree(q, q_dot, t)."""
+        psi_ddot = T M_tree(q)^{-1} f_tree(q, q_dot, t). With motor lag x = (psi, psi_dot, tau_m)
+        and dx/dt ends with tau_m' = (M_e(t) - tau_m) / T_lag."""
         n = self.n_links
         x = np.asarray(x, dtype=float)
-        self._set_initial_state(relative_from_absolute(x[:n]), relative_from_absolute(x[n:]))
-        self._set_segment(float(t), float(t) + 1.0, self.model.forcing.segment_value(t, t), 1e-4)
+        if x.shape != (self.n_state,):
+            raise ValueError(f"x has shape {x.shape}, expected ({self.n_state},)")
+        tau_seg = self.model.forcing.segment_value(t, t)
+        if self._lag_on:
+            self._set_lag_transient(float(t), float(x[2 * n] - self._drive_steady(t, tau_seg)))
+        self._set_initial_state(relative_from_absolute(x[:n]), relative_from_absolute(x[n:2 * n]))
+        self._set_segment(float(t), float(t) + 1.0, tau_seg, 1e-4)
         if not self._solver.InitializeSolver(self.mbs, self._settings):
             raise RuntimeError("Exudyn: InitializeSolver failed")
         try:
             acc = self._initial_acceleration()
         finally:
             self._solver.FinalizeSolver(self.mbs, self._settings)
-        return np.concatenate([x[n:], absolute_from_relative(acc)])
+        out = np.concatenate([x[n:2 * n], absolute_from_relative(acc)])
+        if self._lag_on:
+            q, w, ph = self.model.forcing.sine_parameters()
+            me = tau_seg + q * math.sin(w * t + ph)
+            out = np.append(out, (me - x[2 * n]) / self._effects.lag_s)  # type: ignore[union-attr]
+        return out
 
     def _run_segment(self, a: float, b: float, tau: float, h0: float) -> SegmentRecord:
         """One DOPRI5 run on [a, b] with jointForceVector (tau, 0, ...); start from the initial state."""
@@ -524,6 +876,8 @@ class ExudynChain:
         """Integrate from x0 = (psi [n] [rad], psi_dot [n] [rad/s]) (absolute angles from the
         downward vertical) at t_eval[0] and sample at t_eval [s]; returns
         ``Trajectory(t_eval, x)`` with x (len(t_eval), 2n) absolute angles and velocities.
+        With motor lag x0 may end with tau_m(t0) [N m] (default M_e(t0), as analytic) and x
+        has 2n + 1 columns, the last the drive torque tau_m.
 
         The solver restarts at the forcing's switching instants. Raises
         ``analytic.IntegrationError`` (``.partial`` = the samples so far) if it fails.
@@ -531,23 +885,33 @@ class ExudynChain:
         t_eval, x0 = self._check_inputs(x0, t_eval)
         n = self.n_links
         self._settings.timeIntegration.absoluteTolerance = self.atol
-        out = np.full((t_eval.size, 2 * n), np.nan)
         t0, tf = float(t_eval[0]), float(t_eval[-1])
-        out[t_eval == t0] = x0
         forcing = self.model.forcing
+        lag = self._lag_on
+        if lag and x0.size == 2 * n:
+            x0 = np.append(x0, forcing.value(t0))  # the lagged drive starts at tau_m(t0) = M_e(t0)
+        out = np.full((t_eval.size, x0.size), np.nan)
+        out[t_eval == t0] = x0
         cuts = np.concatenate([[t0], forcing.switch_times(t0, tf), [tf]])
-        self._set_initial_state(relative_from_absolute(x0[:n]), relative_from_absolute(x0[n:]))
+        self._set_initial_state(relative_from_absolute(x0[:n]), relative_from_absolute(x0[n:2 * n]))
+        tau_m = float(x0[2 * n]) if lag else 0.0
         h0, n_fev = 1e-4, 0
         for a, b in zip(cuts[:-1], cuts[1:]):
             if not b > a:
                 continue
+            tau_seg = forcing.segment_value(a, b)
+            if lag:
+                c = tau_m - float(self._drive_steady(a, tau_seg))
+                self._set_lag_transient(float(a), c)
             try:
-                rec = self._run_segment(float(a), float(b), forcing.segment_value(a, b), h0)
+                rec = self._run_segment(float(a), float(b), tau_seg, h0)
                 self._continue_from_end(b)
             except (IntegrationError, RuntimeError, exu.ExudynError) as exc:
                 raise _with_partial(IntegrationError(str(exc)), t_eval, out, n_fev) from exc
             n_fev += 7 * (rec.t.size - 1 + rec.rejected) + 1
             _sample_segment(rec, t_eval, out, float(a), float(b))
+            if lag:
+                tau_m = self._sample_drive(t_eval, out, float(a), float(b), tau_seg, c)
             h0 = float(np.diff(rec.t[-3:]).max()) if rec.t.size > 2 else h0  # last full steps
         out[t_eval == t0] = x0  # exactly (the interpolant went through relative coordinates)
         return Trajectory(t_eval, out, n_fev)
@@ -557,9 +921,19 @@ class ExudynChain:
         if t_eval.ndim != 1 or t_eval.size < 1 or np.any(np.diff(t_eval) < 0):
             raise ValueError("t_eval must be a non-empty, non-decreasing 1-D array")
         x0 = np.ascontiguousarray(x0, dtype=float)
-        if x0.shape != (2 * self.n_links,):
-            raise ValueError(f"x0 has shape {x0.shape}, expected ({2 * self.n_links},)")
+        if x0.shape != (2 * self.n_links,) and x0.shape != (self.n_state,):
+            raise ValueError(f"x0 has shape {x0.shape}, expected ({self.n_state},)")
         return t_eval, x0
+
+    def _sample_drive(self, t_eval: Array, out: Array, a: float, b: float, tau_seg: float, c: float) -> float:
+        """Write tau_m at the samples in [a, b] into out[:, 2n]; return tau_m(b) [N m]."""
+        lag_s = self._effects.lag_s  # type: ignore[union-attr]
+        lo = int(np.searchsorted(t_eval, a, side="left"))
+        hi = int(np.searchsorted(t_eval, b, side="right"))
+        if hi > lo:
+            ts = t_eval[lo:hi]
+            out[lo:hi, 2 * self.n_links] = self._drive_steady(ts, tau_seg) + c * np.exp(-(ts - a) / lag_s)
+        return float(self._drive_steady(b, tau_seg) + c * math.exp(-(b - a) / lag_s))
 
     def _continue_from_end(self, b: float) -> None:
         """Make the solver's end state (at b [s]) the next run's initial state."""
@@ -582,7 +956,7 @@ def _sample_segment(rec: SegmentRecord, t_eval: Array, out: Array, a: float, b: 
         absolute_from_relative(rec.q_tt),
     )
     out[lo:hi, :n] = psi
-    out[lo:hi, n:] = omega
+    out[lo:hi, n:2 * n] = omega
 
 
 def _with_partial(err: IntegrationError, t_eval: Array, out: Array, n_fev: int) -> IntegrationError:

@@ -326,15 +326,6 @@ def test_input_validation(c1_physical: PhysicalChain) -> None:
         ExudynChain(c1_model(0.2), c1_physical, rtol=0.0)
 
 
-def test_model_effects_are_refused(c1_physical: PhysicalChain) -> None:
-    effects_cls = getattr(analytic.dynamics, "Effects", None)
-    if effects_cls is None:
-        pytest.skip("analytic has no model effects")
-    model = ChainModel(c1_lumped(), c1_resistance(), NoForcing(), effects_cls(3, air_drag_nms2=[1e-3] * 3))
-    with pytest.raises(NotImplementedError):
-        ExudynChain(model, c1_physical)
-
-
 class _FailingSolver:
     """Delegates to the real solver but reports failure on the k-th SolveSteps call."""
 
