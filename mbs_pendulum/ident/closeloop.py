@@ -3,14 +3,15 @@
 1. Fit the base structure (the config's, C1 by default) and estimate the noise floor from
    the data alone (``residuals.noise_floor``: the F_cr a perfect model would reach).
 2. If F_cr <= ``floor_factor`` x floor, stop: verdict ``none``.
-3. Rank every library term not in the model by a score test: with the current Jacobian
-   J and the new term's columns J_e (finite differences at zero amplitude), the
-   Gauss-Newton reduction of the criterion from adding the term,
-       score = (||r||^2 - min_d ||r - [J J_e] d||^2) / (||r||^2 - m floor),
-   i.e. the predicted share of the excess residual (above the noise) it explains.
-4. Re-fit the ``top`` best-scored terms in full (warm start) and keep the one with the
-   lowest F_cr if it explains at least ``min_share`` of the excess (measured, not
-   predicted) and lowers F_cr by at least ``min_drop``; else stop.
+3. Rank every library term not in the model by how much of the excess residual it
+   explains: each candidate model is re-fitted for a few iterations from the current fit
+   (warm start, candidates in parallel processes), and
+       score = (F_cr - F_cr,candidate) / (F_cr - floor),
+   the measured share of the excess above the noise floor. (A linearised score test at
+   zero amplitude is cheaper but was found to mislead: once the base fit has bent other
+   parameters to mimic the missing term, every candidate's predicted share was ~0.3.)
+4. Re-fit the best candidate in full and keep it if it explains at least ``min_share``
+   of the excess and lowers F_cr by at least ``min_drop``; else stop.
 5. Verdict: ``effect_found`` if the effects added bring F_cr to <= floor_factor x floor;
    otherwise ``unexplained``, with the residual localised (link, state variable) and
    any partial improvement reported but not claimed as the missing physics.
@@ -37,10 +38,10 @@ class CloseLoopSettings:
     floor_factor: float = 1.5
     min_share: float = 0.3
     min_drop: float = 0.05
-    top: int = 3
     max_effects: int = 3
     max_iterations: int = 40
-    screen_iterations: int = 15
+    screen_iterations: int = 4
+    workers: int = 2
 
 
 @dataclass
@@ -63,26 +64,33 @@ def estimate_noise_floor(runs: list[RunData]) -> float:
     return float(w @ f / w.sum())
 
 
-def score_terms(current: IdentificationResult, runs: list[RunData], candidates: list[EffectTerm],
-                floor: float) -> list[dict]:
-    """Score test of each candidate at the current fit (see the module docstring)."""
-    r = current.problem.residuals(current.fit.z)
-    J = current.jacobian
-    ssr, m = float(r @ r), r.size
-    excess = max(ssr - m * floor, 1e-300)
-    out = []
+def _screen_one(args: tuple) -> tuple[float, np.ndarray]:
+    structure, runs, z0, iterations = args
+    fit = fit_structure(structure, runs, max_iterations=iterations, z0=z0, uncertainty=False)
+    return fit.fcr, fit.fit.z
+
+
+def screen_terms(current: IdentificationResult, runs: list[RunData], candidates: list[EffectTerm],
+                 floor: float, iterations: int, workers: int) -> list[dict]:
+    """Short warm-started re-fits of every candidate; sorted by the measured share explained."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    jobs = []
     for term in candidates:
         s = current.structure.with_term(term)
         prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
-        z = prob.pack(s.values(), current.x0s)
-        new_cols = [i for i, p in enumerate(s.free) if p.name not in current.problem.free_names]
-        Jn = prob.jacobian(z, columns=new_cols)[:, new_cols]
-        A = np.hstack([J, Jn])
-        d, *_ = np.linalg.lstsq(A, r, rcond=None)
-        res_new = r - A @ d
-        predicted = (ssr - float(res_new @ res_new)) / excess
-        out.append({"name": term.name, **term.to_json(), "score": float(np.clip(predicted, 0.0, None)),
-                    "term": term})
+        jobs.append((s, runs, prob.pack(s.values(), current.x0s), iterations))
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
+            results = list(pool.map(_screen_one, jobs))
+    else:
+        results = [_screen_one(j) for j in jobs]
+    excess = max(current.fcr - floor, 1e-300)
+    out = []
+    for term, job, (f, z) in zip(candidates, jobs, results):
+        out.append({"name": term.name, **term.to_json(), "score": float((current.fcr - f) / excess),
+                    "fcr": float(f), "term": term, "structure": job[0], "z": z})
     return sorted(out, key=lambda d: -d["score"])
 
 
@@ -126,33 +134,25 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     forced = data.amplitude_nm is not None
     while len(accepted) < settings.max_effects and current.fcr > settings.floor_factor * floor:
         candidates = current.structure.candidate_terms(forced)
-        ranked = score_terms(current, runs, candidates, floor)
-        say(f"  F_cr {current.fcr:.3e} = {current.fcr / floor:.2f} x floor; best scores: " +
+        ranked = screen_terms(current, runs, candidates, floor, settings.screen_iterations, settings.workers)
+        say(f"  F_cr {current.fcr:.3e} = {current.fcr / floor:.2f} x floor; best: " +
             ", ".join(f"{d['term'].label()} {d['score']:.2f}" for d in ranked[:5]))
-        tried = []
-        for cand in ranked[: settings.top]:
-            s = current.structure.with_term(cand["term"])
-            prob = IdentificationProblem(s, runs)
-            z0 = prob.pack(s.values(), current.x0s)
-            fit = fit_structure(s, runs, max_iterations=settings.screen_iterations, z0=z0)
-            tried.append((fit, cand))
-            say(f"    + {cand['term'].label()}: F_cr {fit.fcr:.3e}")
-        fit, cand = min(tried, key=lambda fc: fc[0].fcr)
+        cand = ranked[0]
+        fit = fit_structure(cand["structure"], runs, max_iterations=settings.max_iterations, z0=cand["z"])
+        say(f"    + {cand['term'].label()}: F_cr {fit.fcr:.3e}")
         excess = current.fcr - floor
         share = (current.fcr - fit.fcr) / excess if excess > 0 else 0.0
         drop = 1.0 - fit.fcr / current.fcr
         rounds.append({"fcr_before": current.fcr,
-                       "ranked": [{k: v for k, v in d.items() if k != "term"} for d in ranked],
-                       "refits": [{"effect": c["term"].to_json(), "fcr": f.fcr} for f, c in tried],
-                       "chosen": cand["term"].to_json(), "explained_share": share, "fcr_drop": drop})
+                       "ranked": [{k: v for k, v in d.items() if k not in ("term", "structure", "z")}
+                                  for d in ranked],
+                       "chosen": cand["term"].to_json(), "fcr_chosen": fit.fcr,
+                       "explained_share": share, "fcr_drop": drop})
         if share < settings.min_share or drop < settings.min_drop:
             say(f"  no significant addition (best {cand['term'].label()}: {100 * share:.0f} % of the excess)")
             break
         accepted.append(cand["term"])
-        # polish the accepted model
-        s = fit.structure
-        prob = IdentificationProblem(s, runs)
-        current = fit_structure(s, runs, max_iterations=settings.max_iterations, z0=fit.fit.z)
+        current = fit
         current.notes = notes
         say(f"  added {cand['term'].label()}: F_cr {current.fcr:.3e} ({current.fcr / floor:.2f} x floor)")
     explained = current.fcr <= settings.floor_factor * floor

@@ -141,7 +141,7 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
                   max_iterations: int = 60, estimate_ic: bool = True, checkpoint: Path | None = None,
                   resume: bool = False, progress: Callable[[dict], None] | None = None,
                   z0: np.ndarray | None = None, x0s: list[np.ndarray] | None = None,
-                  **kw) -> IdentificationResult:
+                  uncertainty: bool = True, **kw) -> IdentificationResult:
     problem = IdentificationProblem(structure, runs, estimate_initial_conditions=estimate_ic)
     z0 = problem.pack(x0s=x0s) if z0 is None else z0
     fn = OPTIMIZERS[optimizer]
@@ -149,12 +149,14 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
         "max_evaluations": kw.pop("max_evaluations", 2000.0)}
     fit = fn(problem, z0, progress=progress, checkpoint=Checkpoint(checkpoint), resume=resume, **budget, **kw)
     values, x0s_fit = problem.unpack(fit.z)
+    fitted = structure.with_values(values)
+    if not uncertainty:
+        return IdentificationResult(fitted, problem, fit, values, x0s_fit, {}, [], None)
     J = problem.jacobian(fit.z)
     names = problem.free_names + [f"{r.name}:{s}" for r in runs for s in
                                   [f"psi{i}_0" for i in range(1, problem.n + 1)] +
                                   [f"omega{i}_0" for i in range(1, problem.n + 1)]][: problem.n_unknowns - problem.n_model]
     unc = parameter_uncertainty(J, problem.residuals(fit.z), names, problem.z_scale())
-    fitted = structure.with_values(values)
     return IdentificationResult(fitted, problem, fit, values, x0s_fit, unc, [], J)
 
 

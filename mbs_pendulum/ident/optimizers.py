@@ -71,8 +71,11 @@ def _clip(z: np.ndarray, problem: IdentificationProblem) -> np.ndarray:
 
 def least_squares_fit(problem: IdentificationProblem, z0: np.ndarray, max_iterations: int = 60,
                       progress: Progress | None = None, checkpoint: Checkpoint | None = None,
-                      resume: bool = False) -> FitResult:
-    """TRF least squares; one iteration = one Jacobian. Resumable from its checkpoint."""
+                      resume: bool = False, ftol: float = 1e-8, stall_rtol: float = 1e-5,
+                      stall_iterations: int = 3) -> FitResult:
+    """TRF least squares; one iteration = one Jacobian. Stops on scipy's tests (ftol) or when
+    ``stall_iterations`` iterations together lowered F_cr by less than ``stall_rtol``
+    (relative). Resumable from its checkpoint."""
     checkpoint = checkpoint or Checkpoint(None)
     t_start = time.perf_counter()
     history: list[dict] = []
@@ -99,10 +102,15 @@ def least_squares_fit(problem: IdentificationProblem, z0: np.ndarray, max_iterat
             progress(rec)
         return J
 
+    def stalled(intermediate_result=None) -> None:
+        f = [h["fcr"] for h in history]
+        if len(f) > stall_iterations and f[-1 - stall_iterations] - f[-1] < stall_rtol * f[-1]:
+            raise StopIteration
+
     lo, hi = problem.bounds()
     remaining = max(1, max_iterations - done_iters)
     sol = least_squares(problem.residuals, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
-                        ftol=1e-10, xtol=1e-10, gtol=1e-10, max_nfev=3 * remaining)
+                        ftol=ftol, xtol=1e-10, gtol=1e-12, max_nfev=remaining + 2, callback=stalled)
     seconds = secs0 + time.perf_counter() - t_start
     f = problem.fcr(sol.x)
     checkpoint.save(method="least_squares", z=sol.x, fcr=f, iterations=state["it"], history=history,

@@ -36,6 +36,7 @@ class Parameter:
     free: bool = True
     scale: float = 1.0
     group: str = "model"
+    fd_step: float | None = None  # absolute finite-difference step [SI]; None: relative rule
 
     @property
     def unit(self) -> str:
@@ -71,25 +72,29 @@ GLOBAL_EFFECTS = ("motor_lag", "forcing_asymmetry")  # act on the drive (channel
 
 
 def effect_parameters(term: EffectTerm, model_scale: float) -> list[Parameter]:
-    """The parameters a term adds, starting at 'off' (zero amplitude). model_scale ~ max dry torque [N m]."""
+    """The parameters a term adds, starting at 'off' (zero amplitude), with bounds that are
+    generous for a bench rig (e.g. mu <= 1 cm: a friction coefficient of 0.1 at a 10 cm
+    radius; kd <= 0.05 N m s^2). model_scale ~ max dry torque [N m]."""
     j = term.index
     t = max(model_scale, 1e-4)
     if term.name == "stribeck":
-        return [Parameter(f"Ts{j}", 0.0, 0.0, 10 * t + 1.0, scale=t, group="effect"),
-                Parameter(f"vs{j}", 0.1, 0.005, 5.0, scale=0.1, group="effect")]
+        return [Parameter(f"Ts{j}", 0.0, 0.0, 5 * t + 0.05, scale=t, group="effect"),
+                Parameter(f"vs{j}", 0.1, 0.005, 2.0, scale=0.1, group="effect")]
     if term.name == "load_dependent_friction":
-        return [Parameter(f"mu{j}", 0.0, 0.0, 0.1, scale=1e-3, group="effect")]
+        return [Parameter(f"mu{j}", 0.0, 0.0, 0.01, scale=1e-3, group="effect")]
     if term.name == "joint_stiffness":
-        return [Parameter(f"k{j}", 0.0, -10.0, 10.0, scale=1e-2, group="effect"),
+        return [Parameter(f"k{j}", 0.0, -1.0, 1.0, scale=1e-2, group="effect"),
                 Parameter(f"phi0_{j}", 0.0, -math.pi, math.pi, scale=0.05, group="effect")]
     if term.name == "air_drag":
-        return [Parameter(f"kd{j}", 0.0, 0.0, 1.0, scale=1e-4, group="effect")]
+        return [Parameter(f"kd{j}", 0.0, 0.0, 0.05, scale=1e-4, group="effect")]
     if term.name == "sensor_offset":
         return [Parameter(f"delta{j}", 0.0, -0.5, 0.5, scale=1e-3, group="sensor")]
     if term.name == "motor_lag":
-        return [Parameter("T_lag", 0.0, 0.0, 1.0, scale=5e-3, group="effect")]
+        # 'off' is 0.1 ms (not 0: a vanishing time constant is a stiff state, and the
+        # finite-difference step must be a lag the integrator resolves)
+        return [Parameter("T_lag", 1e-4, 1e-4, 0.5, scale=5e-3, group="effect", fd_step=2e-4)]
     if term.name == "forcing_asymmetry":
-        return [Parameter("dq", 0.0, -10.0, 10.0, scale=1e-2, group="forcing")]
+        return [Parameter("dq", 0.0, -1.0, 1.0, scale=1e-2, group="forcing")]
     raise ValueError(f"unknown effect '{term.name}' (known: {', '.join(EFFECTS)})")
 
 

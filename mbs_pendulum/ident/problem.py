@@ -87,6 +87,7 @@ class IdentificationProblem:
     rtol: float = 1e-9
     atol: float = 1e-11
     evaluations: float = 0.0  # in whole-data-set simulations
+    max_steps_per_s: float = 20_000.0
     _cache: dict = field(default_factory=dict, repr=False)
 
     # ---- unknowns
@@ -156,7 +157,10 @@ class IdentificationProblem:
         self.evaluations += run.duration_s / self.total_duration_s
         out = np.full((run.n_samples, self.n), np.nan)
         try:
-            tr = integrate(model, x0, run.t, rtol=self.rtol, atol=self.atol, max_steps=2_000_000)
+            # a parameter set that makes the chain very stiff is not worth minutes of stepping:
+            # cap the steps at ~50x what the nominal model needs and score it as failed
+            steps = int(self.max_steps_per_s * max(run.duration_s, 1.0))
+            tr = integrate(model, x0, run.t, rtol=self.rtol, atol=self.atol, max_steps=steps)
             out[:] = tr.psi
         except IntegrationError as exc:
             part = getattr(exc, "partial", None)
@@ -205,8 +209,10 @@ class IdentificationProblem:
         J = np.zeros((r0.size, z.size))
         lo, hi = self.bounds()
         offsets = np.cumsum([0] + [r.n_samples * self.n for r in self.runs])
+        steps = self.fd_steps(rel_step)
         for i in range(z.size) if columns is None else columns:
-            h = rel_step * max(abs(z[i]), 1.0)
+            h = steps[i] * max(abs(z[i]), 1.0) if i >= self.n_model or self.structure.free[i].fd_step is None \
+                else steps[i]
             if z[i] + h > hi[i]:
                 h = -h
             zp = z.copy()
@@ -223,6 +229,14 @@ class IdentificationProblem:
                 rk = self.run_residual(k, values, x0p[k])
                 J[offsets[k]:offsets[k + 1], i] = (rk - r0[offsets[k]:offsets[k + 1]]) / h
         return J
+
+    def fd_steps(self, rel_step: float) -> np.ndarray:
+        """Per-unknown step: relative (x max(|z|, 1)) or a parameter's absolute fd_step (scaled)."""
+        h = np.full(self.n_unknowns, rel_step)
+        for i, p in enumerate(self.structure.free):
+            if p.fd_step is not None:
+                h[i] = p.fd_step / p.scale
+        return h
 
     def per_run(self, z: np.ndarray) -> list[dict]:
         """Per-run model angles, residuals and F_cr at z."""
