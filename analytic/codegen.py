@@ -1,5 +1,7 @@
 """Generator of the unrolled right-hand-side kernels in ``analytic/_unrolled.py``.
 
+Effects other than the load-dependent friction are in the unrolled kernels too.
+
 A loop over n with n unknown at compile time keeps every entry of M, C, S in memory
 and re-reads it after each store; unrolled for a given n, the same arithmetic lives in
 registers and a right-hand side of the triple pendulum costs ~70 ns instead of ~180 ns.
@@ -15,7 +17,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 MAX_UNROLLED = 4
 MODULE_PATH = Path(__file__).with_name("_unrolled.py")
 
@@ -54,9 +56,32 @@ def rhs_source(n: int) -> str:
         a(f"    r{j} -= m{j}")
         if j > 0:
             a(f"    r{j - 1} += m{j}")
-    a(f"    r0 += p[{oF}]")
+    a(f"    me = p[{oF}]")
     a(f"    if p[{oF + 1}] != 0.0:")
-    a(f"        r0 += p[{oF + 1}] * np.sin(p[{oF + 2}] * t + p[{oF + 3}])")
+    a(f"        me += p[{oF + 1}] * np.sin(p[{oF + 2}] * t + p[{oF + 3}])")
+    a("    r0 += me")
+    # effects (see analytic.dynamics): Stribeck, joint stiffness, air drag, motor lag; the
+    # load-dependent friction needs accelerations and is left to the loop form
+    oX = oF + 4
+    oTs, oVs = oX + 1, oX + 1 + n
+    oKs, oP0, oD = oX + 1 + 5 * n, oX + 1 + 6 * n, oX + 1 + 7 * n
+    oLag = oX + 2 + 8 * n
+    a(f"    if p[{oX}] != 0.0:")
+    for j in range(n):
+        phi = f"x[{j}]" if j == 0 else f"(x[{j}] - x[{j - 1}])"
+        a(f"        e{j} = 0.0")
+        a(f"        if p[{oTs + j}] != 0.0:")
+        a(f"            v{j} = u{j} / p[{oVs + j}]")
+        a(f"            e{j} += p[{oTs + j}] * np.exp(-v{j} * v{j}) * TWO_OVER_PI * np.arctan(p[{oE + j}] * u{j})")
+        a(f"        if p[{oKs + j}] != 0.0:")
+        a(f"            e{j} += p[{oKs + j}] * ({phi} - p[{oP0 + j}])")
+        a(f"        r{j} -= e{j}")
+        if j > 0:
+            a(f"        r{j - 1} += e{j}")
+        a(f"        r{j} -= p[{oD + j}] * abs(w{j}) * w{j}")
+    a(f"        if p[{oLag}] > 0.0:")
+    a(f"            r0 += x[{2 * n}] - me")
+    a(f"            out[{2 * n}] = (me - x[{2 * n}]) / p[{oLag}]")
 
     def mij(i: int, j: int) -> str:
         return f"p[{oK + i * n + i}]" if i == j else f"C{min(i, j)}_{max(i, j)}"
@@ -92,9 +117,12 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
     lines = ["\n\n@nb.njit(cache=True, error_model=\"numpy\", inline=\"always\")", "def rhs_into(t, x, out, p, work):",
              '    """dx/dt into out for any n: the unrolled kernel where there is one, else the loop form."""',
              "    n = int(p[0])",
-             "    if p[1 + n * n + 4 * n + 4] != 0.0:  # effects on: the loop form has them",
-             "        rhs_into_loops(t, x, out, p, work)",
-             "        return"]
+             "    ox = 1 + n * n + 4 * n + 4",
+             "    if p[ox] != 0.0:  # load-dependent friction: only the loop form has it",
+             "        for j in range(n):",
+             "            if p[ox + 1 + 2 * n + j] != 0.0:",
+             "                rhs_into_loops(t, x, out, p, work)",
+             "                return"]
     for n in range(1, max_n + 1):
         kw = "if" if n == 1 else "elif"  # noqa: SIM108
         lines += [f"    {kw} n == {n}:", f"        rhs_into_{n}(t, x, out, p, work)"]

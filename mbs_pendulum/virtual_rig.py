@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from analytic import ChainModel, RecordedForcing, SquareWave, integrate
+from analytic.forcing import Forcing
 
 from .config import ChainConfig
 from .data import write_manifest, write_run_csv
@@ -41,10 +42,45 @@ class RigDesign:
     seed: int = 0
     periodicity_tol_rad: float = 1e-3
     max_shift_hz: float = 0.1
+    # an effect outside the library (for tests of close-loop): a sinusoidal disturbance torque
+    # on link 1 [N m] at disturbance_hz that the recorded control does not show
+    disturbance_nm: float = 0.0
+    disturbance_hz: float = 1.7
     notes: list[str] = field(default_factory=list)
 
 
-def _with_forcing(model: ChainModel, forcing) -> ChainModel:
+@dataclass(frozen=True)
+class DisturbedForcing(Forcing):
+    """A piecewise-constant law plus q_d sin(omega_d t) on link 1 (the kernels' sine slot)."""
+
+    base: Forcing
+    amplitude_nm: float
+    omega_rad_s: float
+    kind: int = 1
+
+    def value(self, t: float) -> float:
+        return self.base.value(t) + self.amplitude_nm * math.sin(self.omega_rad_s * t)
+
+    def control(self, t: float) -> float:
+        return self.base.control(t)
+
+    def switch_times(self, t0: float, t1: float) -> np.ndarray:
+        return self.base.switch_times(t0, t1)
+
+    def segment_value(self, t0: float, t1: float) -> float:
+        return self.base.segment_value(t0, t1)
+
+    def sine_parameters(self) -> tuple[float, float, float]:
+        return (self.amplitude_nm, self.omega_rad_s, 0.0)
+
+
+def _drive(design: "RigDesign", forcing: Forcing) -> Forcing:
+    if design.disturbance_nm:
+        return DisturbedForcing(forcing, design.disturbance_nm, 2 * math.pi * design.disturbance_hz)
+    return forcing
+
+
+def _with_forcing(model: ChainModel, forcing: Forcing) -> ChainModel:
     return ChainModel(model.lumped, model.resistance, forcing, model.effects)
 
 
@@ -92,7 +128,7 @@ def record_periodic(model: ChainModel, f_hz: float, design: RigDesign, rng: np.r
     u_all = sampled_square(f_hz, 1.0, 0.0, t_all, 0.0)
     q = design.amplitude_nm
     dq = getattr(model.forcing, "asymmetry_nm", 0.0)
-    m = _with_forcing(model, RecordedForcing(t_all, u_all, q, dq))
+    m = _with_forcing(model, _drive(design, RecordedForcing(t_all, u_all, q, dq)))
     tr = integrate(m, np.zeros(2 * n), t_all, rtol=1e-10, atol=1e-12)
     k0 = int(round(design.transient_s / dt))
     t = t_all[k0:] - t_all[k0]
@@ -109,7 +145,7 @@ def record_decaying(model: ChainModel, design: RigDesign, rng: np.random.Generat
     u_all = sampled_square(f, 1.0, 0.0, t_all, 0.0)
     u_all[t_all >= T_on] = 0.0
     dq = getattr(model.forcing, "asymmetry_nm", 0.0)
-    m = _with_forcing(model, RecordedForcing(t_all, u_all, design.amplitude_nm, dq))
+    m = _with_forcing(model, _drive(design, RecordedForcing(t_all, u_all, design.amplitude_nm, dq)))
     tr = integrate(m, np.zeros(2 * n), t_all, rtol=1e-10, atol=1e-12)
     k0 = int(round(design.transient_s / dt))
     return t_all[k0:] - t_all[k0], u_all[k0:], _measure(tr.psi[k0:], design, offset, rng)

@@ -10,8 +10,10 @@
    the measured share of the excess above the noise floor. (A linearised score test at
    zero amplitude is cheaper but was found to mislead: once the base fit has bent other
    parameters to mimic the missing term, every candidate's predicted share was ~0.3.)
-4. Re-fit the best candidate in full and keep it if it explains at least ``min_share``
-   of the excess and lowers F_cr by at least ``min_drop``; else stop.
+4. Re-fit the best candidate in full from two starts — the current fit, and the prior
+   model's values (the base fit may have bent T, c, eps to mimic the missing term and
+   trap the warm start in a local minimum) — and keep the better one if it explains at
+   least ``min_share`` of the excess and lowers F_cr by at least ``min_drop``; else stop.
 5. Verdict: ``effect_found`` if the effects added bring F_cr to <= floor_factor x floor;
    otherwise ``unexplained``, with the residual localised (link, state variable) and
    any partial improvement reported but not claimed as the missing physics.
@@ -70,22 +72,39 @@ def _screen_one(args: tuple) -> tuple[float, np.ndarray]:
     return fit.fcr, fit.fit.z
 
 
-def screen_terms(current: IdentificationResult, runs: list[RunData], candidates: list[EffectTerm],
-                 floor: float, iterations: int, workers: int) -> list[dict]:
-    """Short warm-started re-fits of every candidate; sorted by the measured share explained."""
+def _pool_map(fn, jobs: list, workers: int) -> list:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("fork")) as pool:
+            return list(pool.map(fn, jobs))
+    return [fn(j) for j in jobs]
+
+
+def refit_from_two_starts(current: IdentificationResult, prior: dict[str, float], cand: dict,
+                          runs: list[RunData], iterations: int, workers: int) -> IdentificationResult:
+    """Full re-fit of a candidate from its screened point and from the prior values."""
+    s = cand["structure"]
+    prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
+    screened, _ = prob.unpack(cand["z"])
+    # the prior's base parameters, the screened values of the effect terms
+    start_prior = {**screened, **{k: v for k, v in prior.items() if k in screened}}
+    z_prior = prob.pack(start_prior, current.x0s)
+    results = _pool_map(_screen_one, [(s, runs, cand["z"], iterations), (s, runs, z_prior, iterations)], workers)
+    f, z = min(results, key=lambda fz: fz[0])
+    return fit_structure(s, runs, max_iterations=1, z0=z)  # one more step; uncertainty at the optimum
+
+
+def screen_terms(current: IdentificationResult, runs: list[RunData], candidates: list[EffectTerm],
+                 floor: float, iterations: int, workers: int) -> list[dict]:
+    """Short warm-started re-fits of every candidate; sorted by the measured share explained."""
     jobs = []
     for term in candidates:
         s = current.structure.with_term(term)
         prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
         jobs.append((s, runs, prob.pack(s.values(), current.x0s), iterations))
-    if workers > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("fork")) as pool:
-            results = list(pool.map(_screen_one, jobs))
-    else:
-        results = [_screen_one(j) for j in jobs]
+    results = _pool_map(_screen_one, jobs, workers)
     excess = max(current.fcr - floor, 1e-300)
     out = []
     for term, job, (f, z) in zip(candidates, jobs, results):
@@ -126,6 +145,7 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     floor = estimate_noise_floor(runs)
     progress = None if quiet else print_progress("  base ")
     say(f"close-loop: {len(runs)} runs, noise floor {floor:.3e} rad^2; fitting the base model")
+    prior = structure.values()
     base = fit_structure(structure, runs, max_iterations=settings.max_iterations, progress=progress)
     base.notes = notes
     current = base
@@ -138,7 +158,7 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
         say(f"  F_cr {current.fcr:.3e} = {current.fcr / floor:.2f} x floor; best: " +
             ", ".join(f"{d['term'].label()} {d['score']:.2f}" for d in ranked[:5]))
         cand = ranked[0]
-        fit = fit_structure(cand["structure"], runs, max_iterations=settings.max_iterations, z0=cand["z"])
+        fit = refit_from_two_starts(current, prior, cand, runs, settings.max_iterations, settings.workers)
         say(f"    + {cand['term'].label()}: F_cr {fit.fcr:.3e}")
         excess = current.fcr - floor
         share = (current.fcr - fit.fcr) / excess if excess > 0 else 0.0

@@ -153,9 +153,9 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
     if not uncertainty:
         return IdentificationResult(fitted, problem, fit, values, x0s_fit, {}, [], None)
     J = problem.jacobian(fit.z)
-    names = problem.free_names + [f"{r.name}:{s}" for r in runs for s in
-                                  [f"psi{i}_0" for i in range(1, problem.n + 1)] +
-                                  [f"omega{i}_0" for i in range(1, problem.n + 1)]][: problem.n_unknowns - problem.n_model]
+    ic_names = [f"psi{i}_0" for i in range(1, problem.n + 1)] + [f"omega{i}_0" for i in range(1, problem.n + 1)]
+    ic_names += ["tau_m_0"] * structure.n_extra_states
+    names = problem.free_names + [f"{r.name}:{s}" for r in runs for s in ic_names][: problem.n_unknowns - problem.n_model]
     unc = parameter_uncertainty(J, problem.residuals(fit.z), names, problem.z_scale())
     return IdentificationResult(fitted, problem, fit, values, x0s_fit, unc, [], J)
 

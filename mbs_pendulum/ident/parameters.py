@@ -195,6 +195,11 @@ class ModelStructure:
         raise KeyError(name)
 
     @property
+    def n_extra_states(self) -> int:
+        """1 with motor lag (the drive torque is a state whose initial value is estimated)."""
+        return 1 if any(t.name == "motor_lag" for t in self.terms) else 0
+
+    @property
     def free(self) -> list[Parameter]:
         return [p for p in self.parameters if p.free]
 

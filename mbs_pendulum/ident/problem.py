@@ -1,7 +1,8 @@
 """The identification problem: runs, free parameters, residuals and their sensitivities.
 
 Unknowns z (scaled): the free model parameters (value / scale) and, per run, the initial
-state (psi_0 / 0.01 rad, psi_dot_0 / 0.1 rad/s) as in the paper. Residual of run k at its
+state (psi_0 / 0.01 rad, psi_dot_0 / 0.1 rad/s; with motor lag also the drive torque
+tau_m,0 / 0.1 N m, since a record may start during the drive's transient) as in the paper. Residual of run k at its
 samples t_kl: e_kl = psi_model(t_kl) + delta - psi_meas(t_kl) [rad] (delta: sensor offsets).
 
     F_cr = sum_{k,l,i} e_kli^2 / (number of samples x channels)   [rad^2]
@@ -25,6 +26,7 @@ from .parameters import ModelStructure
 
 ANGLE_SCALE_RAD = 0.01
 RATE_SCALE_RAD_S = 0.1
+TORQUE_SCALE_NM = 0.1
 FAILED_RESIDUAL_RAD = 1.0
 
 
@@ -104,15 +106,33 @@ class IdentificationProblem:
         return len(self.structure.free)
 
     @property
+    def n_ic(self) -> int:
+        """Initial-state entries per run: 2n (+1 with motor lag)."""
+        return 2 * self.n + self.structure.n_extra_states
+
+    @property
     def n_unknowns(self) -> int:
-        return self.n_model + (2 * self.n * len(self.runs) if self.estimate_initial_conditions else 0)
+        return self.n_model + (self.n_ic * len(self.runs) if self.estimate_initial_conditions else 0)
 
     @property
     def n_residuals(self) -> int:
         return sum(r.n_samples for r in self.runs) * self.n
 
     def ic_scale(self) -> np.ndarray:
-        return np.concatenate([np.full(self.n, ANGLE_SCALE_RAD), np.full(self.n, RATE_SCALE_RAD_S)])
+        return np.concatenate([np.full(self.n, ANGLE_SCALE_RAD), np.full(self.n, RATE_SCALE_RAD_S),
+                               np.full(self.structure.n_extra_states, TORQUE_SCALE_NM)])
+
+    def _full_ic(self, k: int, x0: np.ndarray) -> np.ndarray:
+        """Run k's initial state with the extra states appended (steady drive: tau_m = M_e(t0))."""
+        x0 = np.asarray(x0, float)
+        if x0.size >= self.n_ic:
+            return x0[: self.n_ic]
+        run = self.runs[k]
+        extra = []
+        if self.structure.n_extra_states:
+            u0 = 0.0 if run.u is None else float(run.u[0])
+            extra = [(self.structure.amplitude_nm or 0.0) * u0]
+        return np.concatenate([x0, extra])
 
     def z_scale(self) -> np.ndarray:
         s = [p.scale for p in self.structure.free]
@@ -125,8 +145,8 @@ class IdentificationProblem:
         z = [values[p.name] / p.scale for p in self.structure.free]
         if self.estimate_initial_conditions:
             x0s = x0s or [r.x0 for r in self.runs]
-            for x0 in x0s:
-                z += list(np.asarray(x0)[: 2 * self.n] / self.ic_scale())
+            for k, x0 in enumerate(x0s):
+                z += list(self._full_ic(k, x0) / self.ic_scale())
         return np.array(z, dtype=float)
 
     def unpack(self, z: np.ndarray) -> tuple[dict[str, float], list[np.ndarray]]:
@@ -134,17 +154,17 @@ class IdentificationProblem:
         for p, zi in zip(self.structure.free, z[: self.n_model]):
             v[p.name] = float(zi * p.scale)
         if self.estimate_initial_conditions:
-            blocks = z[self.n_model:].reshape(len(self.runs), 2 * self.n)
+            blocks = z[self.n_model:].reshape(len(self.runs), self.n_ic)
             x0s = [b * self.ic_scale() for b in blocks]
         else:
-            x0s = [r.x0 for r in self.runs]
+            x0s = [self._full_ic(k, r.x0) for k, r in enumerate(self.runs)]
         return v, x0s
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         lo = [p.lower / p.scale for p in self.structure.free]
         hi = [p.upper / p.scale for p in self.structure.free]
         if self.estimate_initial_conditions:
-            k = 2 * self.n * len(self.runs)
+            k = self.n_ic * len(self.runs)
             lo += [-np.inf] * k
             hi += [np.inf] * k
         return np.array(lo), np.array(hi)
@@ -224,7 +244,7 @@ class IdentificationProblem:
                 rp = np.concatenate([self.run_residual(k, vp, x0s[k]) for k in range(len(self.runs))])
                 J[:, i] = (rp - r0) / h
             else:
-                k = (i - self.n_model) // (2 * self.n)
+                k = (i - self.n_model) // self.n_ic
                 _, x0p = self.unpack(zp)
                 rk = self.run_residual(k, values, x0p[k])
                 J[offsets[k]:offsets[k + 1], i] = (rk - r0[offsets[k]:offsets[k + 1]]) / h
