@@ -1,0 +1,96 @@
+"""close-loop on virtual-rig data (issue 3, item 7): it names an undeclared library effect and
+reaches the noise floor; on clean data it says `none`; on an effect outside the library it
+says `unexplained` (or really removes the residual), never claiming a library effect that
+does not bring F_cr near the floor. Kept short: 3 runs, 20 s of data at 40 Hz."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mbs_pendulum.cli import main
+from mbs_pendulum.config import load_config
+from mbs_pendulum.data import read_experiments
+from mbs_pendulum.ident.closeloop import CloseLoopSettings, close_loop
+from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig
+
+FLOOR_FACTOR = 1.5
+
+
+def rig(tmp: Path, effects: dict | None = None, dq: float = 0.0, **design) -> Path:
+    over = {"effects": effects or {}, "forcing.asymmetry_nm": dq}
+    truth = load_config("c1", over)
+    d = RigDesign(periodic_hz=(0.2, 0.35), record_s=6.0, transient_s=100.0, decaying_record_s=8.0,
+                  sample_rate_hz=40.0, max_shift_hz=0.0, **design)
+    return write_virtual_rig(truth, tmp, d)
+
+
+def run(folder: Path):
+    cfg = load_config("c1", {"identification.sample_rate_hz": 40.0})
+    return close_loop(cfg, read_experiments(folder), CloseLoopSettings(max_effects=2), quiet=True)
+
+
+CASES = {
+    "air_drag": ({"air_drag": {"kd_nms2": [0.0, 0.0, 2e-3]}}, 0.0, {"name": "air_drag", "link": 3}),
+    "motor_lag": ({"motor_lag": {"time_constant_s": 0.04}}, 0.0, {"name": "motor_lag", "channel": 1}),
+    "forcing_asymmetry": ({}, 0.12, {"name": "forcing_asymmetry", "channel": 1}),
+}
+OFFSET = {"sensor_offset": {"offset_rad": [0.0, 0.03, 0.0]}}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_undeclared_effect_is_found(case: str, tmp_path: Path) -> None:
+    effects, dq, expected = CASES[case]
+    res = run(rig(tmp_path, effects, dq))
+    assert res.verdict == "effect_found", (res.verdict, [t.label() for t in res.partial])
+    assert expected in [t.to_json() for t in res.accepted]
+    assert res.final.fcr <= FLOOR_FACTOR * res.noise_floor
+    assert res.base.fcr > 3 * res.noise_floor  # the effect was visible before
+
+
+def test_clean_data_gives_none(tmp_path: Path) -> None:
+    res = run(rig(tmp_path))
+    assert res.verdict == "none" and res.accepted == []
+    assert res.base.fcr <= FLOOR_FACTOR * res.noise_floor
+
+
+def test_effect_outside_library_is_not_claimed(tmp_path: Path) -> None:
+    res = run(rig(tmp_path, disturbance_nm=0.05, disturbance_hz=1.7))
+    if res.verdict == "effect_found":  # allowed only if it really removes the residual
+        assert res.final.fcr <= FLOOR_FACTOR * res.noise_floor
+    else:
+        assert res.verdict == "unexplained" and res.accepted == []
+        assert res.localisation is not None and 1 <= res.localisation["worst_link"] <= 3
+    assert res.base.fcr > 3 * res.noise_floor
+
+
+@pytest.fixture(scope="module")
+def offset_report(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path]:
+    """close-loop through the CLI on data with an undeclared sensor offset on link 2."""
+    tmp = tmp_path_factory.mktemp("offset")
+    folder = rig(tmp / "data", OFFSET)
+    out = tmp / "out"
+    assert main(["close-loop", str(folder), "--out", str(out), "--quiet", "--max-effects", "2",
+                 "--set", "identification.sample_rate_hz=40"]) == 0
+    return json.loads((out / "report.json").read_text()), out
+
+
+def test_sensor_offset_is_found(offset_report: tuple[dict, Path]) -> None:
+    doc, _ = offset_report
+    assert doc["verdict"] == "effect_found"
+    assert {"name": "sensor_offset", "channel": 2} in doc["effect_added"]
+    assert doc["fcr_after"] <= FLOOR_FACTOR * doc["noise_floor_estimate"] < doc["fcr_before"] / 3
+
+
+def test_cli_report_contract(offset_report: tuple[dict, Path]) -> None:
+    doc, out = offset_report
+    for key in ("fcr_before", "fcr_after", "noise_floor_estimate", "effect_added", "verdict", "effects_ranked",
+                "parameters_before", "parameters_after", "fit_percent_before", "fit_percent_after"):
+        assert key in doc, key
+    assert doc["verdict"] in ("effect_found", "none", "unexplained")
+    assert all({"name", "score"} <= set(d) for d in doc["effects_ranked"])
+    assert any(p["standard_error"] is not None for p in doc["parameters_after"])
+    assert (out / "report.md").is_file() and (out / "fig5_decay.png").is_file()
+    assert load_config(out / "final_model.yaml").n_links == 3  # simulate accepts it
