@@ -53,15 +53,17 @@ class RunData:
         return float(self.t[-1] - self.t[0])
 
 
-def initial_state_from_data(run: Run, n_fit: int = 20) -> np.ndarray:
-    """x0 = (psi(t0), psi_dot(t0)): the omega columns when present, else a quadratic fit
-    through the first n_fit samples, differentiated at t0 (and psi(t0) from the same fit)."""
+def initial_state_from_data(run: Run, n_fit: int = 20, max_window_s: float = 0.15) -> np.ndarray:
+    """x0 = (psi(t0), psi_dot(t0)): the omega columns when present, else a cubic fit through
+    the first n_fit samples (fewer if they span more than max_window_s, at least 6: a fit over
+    a large part of a swing would bend the velocity), evaluated at t0."""
     if run.omega is not None:
         return np.concatenate([run.psi[0], run.omega[0]])
-    k = min(n_fit, run.t.size)
+    dt = float(np.median(np.diff(run.t)))
+    k = int(min(n_fit, max(6, round(max_window_s / dt) + 1), run.t.size))
     tt = run.t[:k] - run.t[0]
-    coef = np.polyfit(tt, run.psi[:k], 2)  # rows: t^2, t, 1
-    return np.concatenate([coef[2], coef[1]])
+    coef = np.polyfit(tt, run.psi[:k], min(3, k - 2))  # rows: highest power first
+    return np.concatenate([coef[-1], coef[-2]])
 
 
 def prepare_runs(data: ExperimentSet, sample_rate_hz: float | None = 100.0,

@@ -1,0 +1,92 @@
+"""Benchmark: identification of the paper-style design, default optimiser vs the paper's method.
+
+Data: the virtual rig (C1 as the truth) writes the paper's design — five periodic runs
+(0.2, 0.35, 0.6, 0.85, 1.1 Hz, or the nearest periodic frequency), 20 s each after the
+transient, and a 24 s decaying run from the 0.5 Hz attractor — at 100 Hz with noise and
+quantisation: 6 runs, 124 s. Unknowns: the paper's 13 parameters (B1..B3, N12, N13, N23,
+M1, M2, T1..T3, c, eps) and the 6 initial states (36 more). Start: every parameter off by
++-10..20 % (seeded), initial states from the data. Both optimisers run in this process on
+the same problem:
+
+    least_squares   (default) TRF with block finite-difference Jacobians
+    paper_simplex   Nelder-Mead with random-search restarts (budget --simplex-evaluations)
+
+    python comparisons/bench_identify.py [--json] [--simplex-evaluations 1500]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from mbs_pendulum.config import load_config  # noqa: E402
+from mbs_pendulum.data import read_experiments  # noqa: E402
+from mbs_pendulum.ident.identify import build_structure, fit_structure, initial_fcr  # noqa: E402
+from mbs_pendulum.ident.parameters import values_from_lumped  # noqa: E402
+from mbs_pendulum.ident.problem import prepare_runs  # noqa: E402
+from mbs_pendulum.residuals import noise_floor  # noqa: E402
+from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--simplex-evaluations", type=float, default=1500.0)
+    ap.add_argument("--data", default=None, help="reuse/keep the virtual-rig folder here")
+    ap.add_argument("--seed", type=int, default=1)
+    args = ap.parse_args(argv)
+
+    truth = load_config("c1")
+    folder = Path(args.data) if args.data else Path(tempfile.mkdtemp(prefix="bench_identify_"))
+    design = RigDesign(transient_s=200.0)
+    if not (folder / "experiments.yaml").is_file():
+        write_virtual_rig(truth, folder, design)
+    data = read_experiments(folder)
+    runs = prepare_runs(data, 100.0)
+
+    rng = np.random.default_rng(args.seed)
+    true_values = values_from_lumped(truth.model.lumped)
+    structure, _ = build_structure(truth, data)
+    start = {p.name: p.value * (1 + rng.choice([-1, 1]) * rng.uniform(0.1, 0.2)) for p in structure.parameters}
+    structure = structure.with_values(start)
+    f0 = initial_fcr(structure, runs)
+    floor = float(np.mean([noise_floor(r.psi, 0.01) for r in runs]))
+
+    out = {"design": {"runs": [r.name for r in runs], "seconds_of_data": sum(r.duration_s for r in runs),
+                      "sample_rate_hz": 100.0, "parameters": len(structure.free),
+                      "initial_condition_unknowns": 2 * structure.n * len(runs)},
+           "fcr_start": f0, "noise_floor_estimate": floor}
+    for method, kw in (("least_squares", {"max_iterations": 60}),
+                       ("paper_simplex", {"max_evaluations": args.simplex_evaluations})):
+        t0 = time.perf_counter()
+        res = fit_structure(structure, runs, method, uncertainty=False, **kw)
+        sec = time.perf_counter() - t0
+        err = {k: abs(res.values[k] / v - 1) for k, v in true_values.items()}
+        out[method] = {"seconds": sec, "fcr": res.fcr, "evaluations": res.fit.evaluations,
+                       "iterations": res.fit.iterations, "fcr_over_floor": res.fcr / floor,
+                       "max_rel_error_inertial": max(err.values())}
+    out["seconds"] = out["least_squares"]["seconds"]
+    out["fcr"] = out["least_squares"]["fcr"]
+    out["evaluations"] = out["least_squares"]["evaluations"]
+    out["speedup_vs_paper"] = out["paper_simplex"]["seconds"] / out["least_squares"]["seconds"]
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"{len(runs)} runs, {out['design']['seconds_of_data']:.0f} s of data; start F_cr {f0:.3e}, floor {floor:.3e}")
+        for m in ("least_squares", "paper_simplex"):
+            r = out[m]
+            print(f"  {m:14s} {r['seconds']:7.1f} s  F_cr {r['fcr']:.3e} ({r['fcr_over_floor']:.2f} x floor)  "
+                  f"{r['evaluations']:.0f} evaluations")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

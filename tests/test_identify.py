@@ -1,0 +1,127 @@
+"""identify: recovers parameters from virtual-rig data, handles the unforced gauge, resumes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analytic import ChainModel, NoForcing, integrate
+from mbs_pendulum.cli import main
+from mbs_pendulum.config import load_config
+from mbs_pendulum.data import read_experiments, write_manifest, write_run_csv
+from mbs_pendulum.errors import ConfigError
+from mbs_pendulum.ident.identify import build_structure, fit_structure, identify
+from mbs_pendulum.ident.parameters import values_from_lumped
+from mbs_pendulum.ident.problem import prepare_runs
+from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig
+
+PERTURBED = {"resistance.dry_torque": [80.0, 18.0, 5.0], "resistance.viscous": 0.8,
+             "chain.lumped.B": [1600.0, 1420.0, 170.0], "identification.sample_rate_hz": 40.0}
+
+
+@pytest.fixture(scope="module")
+def rig_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = RigDesign(periodic_hz=(0.2, 0.35), record_s=6.0, transient_s=100.0, decaying_record_s=8.0,
+                  sample_rate_hz=40.0, max_shift_hz=0.0)
+    return write_virtual_rig(load_config("c1"), tmp_path_factory.mktemp("rig"), d)
+
+
+def test_identify_recovers_c1(rig_data: Path, tmp_path: Path) -> None:
+    cfg = load_config("c1", PERTURBED)
+    res = identify(cfg, read_experiments(rig_data), tmp_path, quiet=True)
+    truth = values_from_lumped(load_config("c1").model.lumped)
+    for k, v in truth.items():
+        assert res.values[k] == pytest.approx(v, rel=0.01), k
+    assert res.values["T1"] == pytest.approx(0.09753, rel=0.05)
+    assert res.values["eps"] == pytest.approx(6.77, rel=0.1)
+    doc = json.loads((tmp_path / "report.json").read_text())
+    assert doc["fcr"] == pytest.approx(res.fcr) and doc["optimizer"]["method"] == "least_squares"
+    se = {p["name"]: p["standard_error"] for p in doc["parameters"] if p["free"]}
+    assert all(s is not None and s > 0 for s in se.values())
+    # the identified model is a config `simulate` accepts
+    assert main(["simulate", str(tmp_path / "identified_model.yaml"), "--out", str(tmp_path / "sim"),
+                 "--no-plots", "--set", "simulation.t_end_s=1"]) == 0
+
+
+def test_paper_simplex_improves(rig_data: Path) -> None:
+    cfg = load_config("c1", PERTURBED)
+    data = read_experiments(rig_data)
+    s, _ = build_structure(cfg, data)
+    runs = prepare_runs(data, 40.0)
+    res = fit_structure(s, runs, "paper_simplex", max_evaluations=60, uncertainty=False)
+    from mbs_pendulum.ident.identify import initial_fcr
+
+    assert res.fcr < 0.5 * initial_fcr(s, runs)
+    assert res.fit.evaluations >= 60
+
+
+def test_interrupted_identify_resumes(rig_data: Path, tmp_path: Path) -> None:
+    cfg = load_config("c1", PERTURBED)
+    data = read_experiments(rig_data)
+    s, _ = build_structure(cfg, data)
+    runs = prepare_runs(data, 40.0)
+    ckpt = tmp_path / "checkpoint.json"
+
+    def interrupt(rec: dict) -> None:
+        if rec["iteration"] == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        fit_structure(s, runs, checkpoint=ckpt, progress=interrupt)
+    saved = json.loads(ckpt.read_text())
+    assert saved["iterations"] == 3 and not saved["finished"]
+    seen = []
+    res = fit_structure(s, runs, checkpoint=ckpt, resume=True, progress=lambda r: seen.append(r["iteration"]),
+                        uncertainty=False)
+    assert seen and seen[0] == 4  # continued, not restarted
+    assert res.fcr < saved["fcr"]
+    assert res.fit.evaluations > saved["evaluations"]
+
+
+def test_unforced_data_fix_the_gauge(tmp_path: Path) -> None:
+    """Free decays determine the model only up to a common torque scale: M1 is held."""
+    base = load_config("c1", {"forcing": {"type": "none"}})
+    m = base.model
+    rng = np.random.default_rng(0)
+    entries = []
+    for k in range(2):
+        x0 = np.concatenate([rng.uniform(-0.6, 0.6, 3), rng.uniform(-1, 1, 3)])
+        t = np.arange(0, 6.0, 0.025)
+        tr = integrate(ChainModel(m.lumped, m.resistance, NoForcing()), x0, t)
+        psi = tr.psi + rng.normal(0, 5e-4, tr.psi.shape)
+        write_run_csv(tmp_path / f"free{k}.csv", t, psi)
+        entries.append({"name": f"free{k}", "file": f"free{k}.csv", "kind": "free"})
+    write_manifest(tmp_path, 3, entries, rig="test", sample_rate_hz=40.0, amplitude_nm=None)
+    data = read_experiments(tmp_path)
+    cfg = load_config("c1", {**PERTURBED, "forcing": {"type": "none"}})
+    s, notes = build_structure(cfg, data)
+    assert s.gauge == "M1" and not s.parameter("M1").free
+    assert any("gauge M1" in n for n in notes)
+    res = fit_structure(s, prepare_runs(data, 40.0), uncertainty=False)
+    assert res.values["M1"] == 8.75  # held at the starting value (= truth here)
+    assert res.fcr <= 1.5 * (5e-4) ** 2  # down to the noise
+    assert res.values["B1"] == pytest.approx(0.16413, rel=0.1)
+
+
+def test_identification_block_errors_name_the_field(rig_data: Path) -> None:
+    data = read_experiments(rig_data)
+    with pytest.raises(ConfigError) as info:
+        build_structure(load_config("c1", {"identification.fixed": ["T1", "Q7"]}), data)
+    assert info.value.field == "identification.fixed[1]"
+    with pytest.raises(ConfigError) as info:
+        build_structure(load_config("c1", {"identification.bounds": {"T2": [1.0, 0.5]}}), data)
+    assert info.value.field == "identification.bounds.T2"
+    s, _ = build_structure(load_config("c1", {"identification.fixed": ["eps"],
+                                             "identification.bounds": {"T1": [0.0, 0.05]}}), data)
+    assert not s.parameter("eps").free and s.parameter("T1").upper == 0.05 and s.parameter("T1").value <= 0.05
+
+
+def test_predict_command(rig_data: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["predict", "c1", str(rig_data), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc) >= {"rms_rad", "runs"} and len(doc["runs"]) == 3
+    # the true model predicts to about the noise (states estimated from 20 noisy samples)
+    assert doc["rms_rad"] < 0.05
