@@ -13,7 +13,9 @@
 4. Re-fit the best candidate in full from two starts — the current fit, and the prior
    model's values (the base fit may have bent T, c, eps to mimic the missing term and
    trap the warm start in a local minimum) — and keep the better one if it explains at
-   least ``min_share`` of the excess and lowers F_cr by at least ``min_drop``; else stop.
+   least ``min_share`` of the excess or lowers F_cr by at least ``min_drop`` (relative;
+   on real data the floor may be out of reach, and a 10 % drop over thousands of samples
+   is no accident); else stop.
 5. Verdict: ``effect_found`` if the effects added bring F_cr to <= floor_factor x floor;
    otherwise ``unexplained``, with the residual localised (link, state variable) and
    any partial improvement reported but not claimed as the missing physics.
@@ -39,7 +41,7 @@ from .problem import IdentificationProblem, RunData, prepare_runs
 class CloseLoopSettings:
     floor_factor: float = 1.5
     min_share: float = 0.3
-    min_drop: float = 0.05
+    min_drop: float = 0.1
     max_effects: int = 3
     max_iterations: int = 40
     screen_iterations: int = 4
@@ -168,8 +170,9 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
                                   for d in ranked],
                        "chosen": cand["term"].to_json(), "fcr_chosen": fit.fcr,
                        "explained_share": share, "fcr_drop": drop})
-        if share < settings.min_share or drop < settings.min_drop:
-            say(f"  no significant addition (best {cand['term'].label()}: {100 * share:.0f} % of the excess)")
+        if share < settings.min_share and drop < settings.min_drop:
+            say(f"  no significant addition (best {cand['term'].label()}: {100 * share:.0f} % of the excess, "
+                f"F_cr {100 * drop:.0f} % lower)")
             break
         accepted.append(cand["term"])
         current = fit
