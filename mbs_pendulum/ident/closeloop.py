@@ -10,9 +10,10 @@
    the measured share of the excess above the noise floor. (A linearised score test at
    zero amplitude is cheaper but was found to mislead: once the base fit has bent other
    parameters to mimic the missing term, every candidate's predicted share was ~0.3.)
-4. Re-fit the best candidate in full from two starts — the current fit, and the prior
-   model's values (the base fit may have bent T, c, eps to mimic the missing term and
-   trap the warm start in a local minimum) — and keep the better one if it explains at
+4. Re-fit the best candidate in full from three starts — the current fit, and the prior
+   model's values with the new term at its screened value and 'off' (the base fit may
+   have bent T, c, eps to mimic the missing term and trap a warm start in a local
+   minimum) — and keep the better one if it explains at
    least ``min_share`` of the excess or lowers F_cr by at least ``min_drop`` (relative;
    on real data the floor may be out of reach, and a 10 % drop over thousands of samples
    is no accident); else stop.
@@ -33,7 +34,7 @@ from ..config import ChainConfig
 from ..data import ExperimentSet
 from ..residuals import noise_floor, state_bins
 from .identify import IdentificationResult, build_structure, fit_structure, print_progress
-from .parameters import EffectTerm
+from .parameters import EffectTerm, effect_parameters
 from .problem import IdentificationProblem, RunData, prepare_runs
 
 
@@ -84,16 +85,22 @@ def _pool_map(fn, jobs: list, workers: int) -> list:
     return [fn(j) for j in jobs]
 
 
-def refit_from_two_starts(current: IdentificationResult, prior: dict[str, float], cand: dict,
+def refit_from_three_starts(current: IdentificationResult, prior: dict[str, float], cand: dict,
                           runs: list[RunData], iterations: int, workers: int) -> IdentificationResult:
-    """Full re-fit of a candidate from its screened point and from the prior values."""
+    """Full re-fit of a candidate from its screened point, and from the prior values with the
+    new term at its screened value and at 'off'; the best of the three."""
     s = cand["structure"]
     prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
     screened, _ = prob.unpack(cand["z"])
-    # the prior's base parameters, the screened values of the effect terms
+    # the prior's base parameters with the screened effect values, and with the effects off
     start_prior = {**screened, **{k: v for k, v in prior.items() if k in screened}}
-    z_prior = prob.pack(start_prior, current.x0s)
-    results = _pool_map(_screen_one, [(s, runs, cand["z"], iterations), (s, runs, z_prior, iterations)], workers)
+    start_off = {**s.values(), **{k: v for k, v in prior.items() if k in screened}}
+    for term in cand["structure"].terms:
+        if term == cand["term"]:
+            for p in effect_parameters(term, 1.0):
+                start_off[p.name] = p.value
+    starts = [cand["z"], prob.pack(start_prior, current.x0s), prob.pack(start_off, current.x0s)]
+    results = _pool_map(_screen_one, [(s, runs, z, iterations) for z in starts], workers)
     f, z = min(results, key=lambda fz: fz[0])
     return fit_structure(s, runs, max_iterations=1, z0=z)  # one more step; uncertainty at the optimum
 
@@ -160,7 +167,7 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
         say(f"  F_cr {current.fcr:.3e} = {current.fcr / floor:.2f} x floor; best: " +
             ", ".join(f"{d['term'].label()} {d['score']:.2f}" for d in ranked[:5]))
         cand = ranked[0]
-        fit = refit_from_two_starts(current, prior, cand, runs, settings.max_iterations, settings.workers)
+        fit = refit_from_three_starts(current, prior, cand, runs, settings.max_iterations, settings.workers)
         say(f"    + {cand['term'].label()}: F_cr {fit.fcr:.3e}")
         excess = current.fcr - floor
         share = (current.fcr - fit.fcr) / excess if excess > 0 else 0.0
