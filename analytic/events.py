@@ -39,7 +39,9 @@ velocities before, v_n- = J_C psi_dot-, the inelastic impulse Lambda_0 solves th
 For one contact this is Newton's law Delta psi_dot = -(1+e) M^-1 J^T (J M^-1 J^T)^-1 J psi_dot-
 (v_n+ = -e v_n-). With a common e the kinetic energy never increases (v+ = P(v-) - e (v- - P(v-)),
 P the M-orthogonal projection on the cone {J_C v >= 0}); with different e_k the rule is used
-if it does not increase the energy, otherwise the common e = min_k e_k is taken.
+if it does not increase the energy, otherwise the common e = min_k e_k is taken; if the
+rebound of one contact then drives another closed one in (v_n < 0), inelastic corrections
+(the same LCP at the new velocities, again energy decreasing) follow until none does.
 
 Accumulation of impacts -> permanent contact
 -------------------------------------------
@@ -60,15 +62,17 @@ Event log
 ---------
 ``Event(t, contact, name, kind, vn_before, vn_after, impulse, grazing, t_accumulation, reaction)``:
 kind 'impact' (impulse [N s or N m s] = Lambda_k), 'stick' (start of permanent contact,
-reaction lambda_k at that instant), 'detach' (lambda_k reached 0), 'unresolved' is never
-logged (a flight too short to resolve becomes a 'stick'); grazing = |vn_before| <= ``graze_v``.
+reaction lambda_k at that instant, t_accumulation the estimated accumulation point),
+'detach' (lambda_k reached 0); grazing = |vn_before| <= ``graze_v``. A crossing that the
+step's samples cannot resolve (a flight shorter than the sample spacing, found as an unarmed
+gap below -pen_tol) is treated as an impact at the step start; after it the integrator
+restarts with a ``restart_step_s`` step. ``EventLog.write_csv`` writes the log.
 """
 
 from __future__ import annotations
 
 import csv
 import itertools
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -116,6 +120,37 @@ def _gap(G, k, n, y, J):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _chol(A, n):
+    """In-place Cholesky factor L (lower triangle) of the SPD matrix A (n x n)."""
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        d = np.sqrt(s)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _chol_solve(L, n, b):
+    """Solve L L^T x = b in place."""
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * b[k]
+        b[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * b[k]
+        b[i] = s / L[i, i]
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _rhs_c(t, y, out, p, work, G, act, beta, lam):
     """Constrained right-hand side (1)-(2); lam[:len(act)] receives lambda_S."""
     rhs_into(t, y, out, p, work)
@@ -137,9 +172,20 @@ def _rhs_c(t, y, out, p, work, G, act, beta, lam):
             Jt[i, q] = J[i]
             acc += J[i] * out[n + i]
         rv[q] = -(acc + jd + 2.0 * beta * gd + beta * beta * g)
-    Y = np.linalg.solve(M, Jt)
-    A = Jt.T @ Y
-    lv = np.linalg.solve(A, rv)
+    _chol(M, n)
+    Y = Jt.copy()
+    for q in range(m):
+        _chol_solve(M, n, Y[:, q])
+    A = np.empty((m, m))
+    for a in range(m):
+        for b in range(m):
+            s = 0.0
+            for i in range(n):
+                s += Jt[i, a] * Y[i, b]
+            A[a, b] = s
+    _chol(A, m)
+    lv = rv.copy()
+    _chol_solve(A, m, lv)
     for q in range(m):
         lam[q] = lv[q]
     for i in range(n):
@@ -545,6 +591,7 @@ class EventSettings:
     baumgarte_per_s: float = 10.0
     max_events: int = 1_000_000
     xtol_s: float = EVENT_XTOL_S
+    restart_step_s: float = 1e-7  # first step after an unresolved crossing
 
 
 class _Chain:
@@ -580,6 +627,16 @@ def impact_map(M: Array, Jc: Array, v: Array, e: Array) -> tuple[Array, Array]:
     if _kinetic(M, vp) > _kinetic(M, v) * (1 + 1e-13) + 1e-300:
         L = (1.0 + float(np.min(e))) * L0
         vp = v + Minv_Jt @ L
+    # different e_k: the rebound of one contact may drive another one in; an inelastic
+    # correction (a further projection, energy decreasing) removes that
+    scale = 1e-12 * max(float(np.abs(Jc @ v).max()), 1e-300)
+    for _ in range(10):
+        vn = Jc @ vp
+        if vn.min() >= -scale:
+            break
+        dL = solve_lcp(A, vn)
+        L = L + dL
+        vp = vp + Minv_Jt @ dL
     return vp, L
 
 
@@ -770,6 +827,8 @@ def _impact(ch: _Chain, t: float, y: Array, active: list[int], k_ev: int, e: Arr
             else:
                 tau_min = min(tau_min, tau)
     h0 = 0.25 * tau_min if np.isfinite(tau_min) else np.inf
+    if unresolved:
+        h0 = min(h0, s.restart_step_s)  # resolve the next excursion from the obstacle
     if not cand:
         return y, list(active), h0
     y, new_active = _settle(ch, t, y, active, cand, s, log, t_acc=t_acc)
@@ -822,5 +881,5 @@ def kinetic_energy_jump(model: ChainModel, psi: Array, v_minus: Array, v_plus: A
     return _kinetic(M, v_plus) - _kinetic(M, v_minus)
 
 
-__all__ = ["Event", "EventLog", "EventSettings", "impact_map", "integrate_events", "solve_lcp",
-           "contact_reactions", "kinetic_energy_jump", "math"]
+__all__ = ["Event", "EventLog", "EventSettings", "contact_reactions", "impact_map", "integrate_events",
+           "kinetic_energy_jump", "solve_lcp"]

@@ -85,7 +85,7 @@ def attractor(name: str, plot_ax=None) -> dict:
 
 
 def scan(barrier_y: float, amplitudes: list[float], freqs: list[float]) -> list[dict]:
-    cfg, contacts, _ = load_limited_config("fig3_periodic", {"limiters": None} if False else None)
+    cfg, _, _ = load_limited_config("fig3_periodic")
     from analytic import ChainModel, SineForcing
     from analytic.limiters import point_line
 

@@ -37,12 +37,18 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     csv = write_run(result, cfg, out)
     files = [csv]
+    if "events" in result.info:
+        files.append(csv.with_name(f"{csv.stem}_events.csv"))
     if not args.no_plots:
         files.append(plot_angles(result, out / "angles.png"))
         files.append(plot_phase(result, out / "phase.png"))
     span = result.t[-1] - result.t[0]
     print(f"{cfg.name}: {cfg.n_links} links, {span:g} s simulated with {result.backend} in "
           f"{result.wall_s:.3f} s ({span / max(result.wall_s, 1e-12):.0f}x real time)")
+    if "events" in result.info:
+        ev = result.info["events"]
+        print(f"  limiters: {len(cfg.limiters)} contacts, {len(ev.impacts)} impacts, "
+              f"{len(ev.of_kind('stick'))} permanent contacts, {len(ev.of_kind('detach'))} detachments")
     for f in files:
         print(f"  wrote {f}")
     return 0
@@ -177,7 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("simulate", help="simulate a chain and write CSV + plots")
-    s.add_argument("config", help="YAML config path or preset name (a1, b1, c1)")
+    s.add_argument("config", help="YAML config path or preset name (a1, b1, c1; with limiters: piston, "
+                                  "fig3_periodic, fig3_quasiperiodic, fig3_chaotic)")
     s.add_argument("--backend", choices=["analytic", "exudyn"], default=None,
                    help="engine (default: the config's simulation.backend)")
     s.add_argument("--out", default="out", help="output folder (default: ./out)")

@@ -15,7 +15,7 @@ what was expected.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
@@ -42,6 +42,7 @@ from analytic.dynamics import Effects
 from analytic.forcing import Forcing
 
 from .errors import ConfigError, DataError
+from .limiter_spec import ContactModelSpec, LimiterSpec, build_limiters
 
 PAPER_INERTIA = 1e-4  # kg cm^2 -> kg m^2
 PAPER_MOMENT = 1e-2  # N cm -> N m
@@ -49,6 +50,8 @@ PAPER_TORQUE = 1e-3  # N mm -> N m
 PAPER_DAMPING = 1e-3  # N mm s -> N m s
 
 PRESETS = ("a1", "b1", "c1")
+#: bundled examples with rigid limiters (impacts, permanent contact)
+LIMITER_PRESETS = ("piston", "fig3_periodic", "fig3_quasiperiodic", "fig3_chaotic")
 
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -256,6 +259,8 @@ class ConfigSpec(_Strict):
     identification: IdentificationSpec = IdentificationSpec()
     initial: InitialSpec = InitialSpec()
     simulation: SimulationSpec = SimulationSpec()
+    limiters: list[LimiterSpec] = Field(default_factory=list)
+    contact_model: ContactModelSpec = ContactModelSpec()
 
 
 @dataclass
@@ -273,6 +278,8 @@ class ChainConfig:
     spec: ConfigSpec
     source: str | None = None
     sensor_offset_rad: np.ndarray | None = None
+    #: analytic.limiters.Contact objects of the `limiters:` list (empty: no limiters)
+    limiters: list = field(default_factory=list)
 
     @property
     def n_links(self) -> int:
@@ -286,6 +293,8 @@ def _loc(loc: tuple[Any, ...]) -> str:
             parts.append(f"[{p}]")
         elif p in ("none", "square", "sine", "recorded") and parts and parts[-1] == "forcing":
             continue  # the discriminated union's tag is not a field
+        elif p in ("angle_stop", "line", "slot") and parts and parts[-1].startswith("["):
+            continue  # the limiter union's tag
         else:
             parts.append(("." if parts else "") + str(p))
     return "".join(parts) or "(top level)"
@@ -466,13 +475,19 @@ def build_config(raw: Any, source: str | None = None, base: Path | None = None) 
     if not np.isfinite(samples) or samples > 5e7:
         raise ConfigError("simulation.t_end_s", f"{samples:.3g} output samples "
                           "((t_end_s - t_start_s) x sample_rate_hz) is too many (limit 5e7)", source)
+    contacts: list = []
+    if spec.limiters:
+        if physical is None:
+            last = spec.chain.lumped.last_length_m if spec.chain.lumped is not None else None
+            physical = physical_from_lumped(lumped, last)
+        contacts = build_limiters(spec.limiters, physical, np.concatenate([psi, omega]), source)
     n_samples = int(round(samples)) + 1
     t_eval = sim.t_start_s + np.arange(n_samples) / sim.sample_rate_hz
     t_eval[-1] = min(t_eval[-1], sim.t_end_s)
     return ChainConfig(
         name=spec.name, model=ChainModel(lumped, resistance, forcing, effects), physical=physical,
         x0=np.concatenate([psi, omega]), t_eval=t_eval, backend=sim.backend, rtol=sim.rtol, atol=sim.atol,
-        spec=spec, source=source, sensor_offset_rad=sensor_offset,
+        spec=spec, source=source, sensor_offset_rad=sensor_offset, limiters=contacts,
     )
 
 
@@ -484,13 +499,14 @@ def preset_path(name: str) -> Path:
 def load_yaml(path_or_preset: str | Path) -> tuple[Any, str, Path]:
     """Read YAML from a file path or a preset name; return (document, source label, base folder)."""
     s = str(path_or_preset)
-    if s.lower() in PRESETS and not Path(s).exists():
+    if s.lower() in PRESETS + LIMITER_PRESETS and not Path(s).exists():
         path = preset_path(s)
     else:
         path = Path(s)
     source = str(path)
     if not path.is_file():
-        raise ConfigError("(file)", f"no such config file or preset (presets: {', '.join(PRESETS)})", source)
+        raise ConfigError("(file)", f"no such config file or preset (presets: {', '.join(PRESETS + LIMITER_PRESETS)})",
+                          source)
     try:
         doc = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:

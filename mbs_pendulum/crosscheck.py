@@ -25,6 +25,8 @@ class CrossCheck:
     exudyn_vs_analytic_max_abs_rad_s: float
     horizon_s: float
     seconds: dict[str, float] = field(default_factory=dict)
+    #: configs with limiters: the Exudyn penalty contact against the event-driven reference
+    contact: dict[str, Any] | None = None
     analytic: Trajectory | None = field(default=None, repr=False)
     exudyn: Trajectory | None = field(default=None, repr=False)
 
@@ -38,6 +40,7 @@ class CrossCheck:
             "exudyn_vs_analytic_max_abs_rad_s": self.exudyn_vs_analytic_max_abs_rad_s,
             "horizon_s": self.horizon_s,
             "seconds": self.seconds,
+            **({"contact": self.contact} if self.contact is not None else {}),
         }
 
     def table(self) -> str:
@@ -50,6 +53,14 @@ class CrossCheck:
             ("Exudyn vs analytic", f"angles over {self.horizon_s:g} s", f"{self.exudyn_vs_analytic_max_abs_rad:.3e} rad"),
             ("Exudyn vs analytic", "angular velocities", f"{self.exudyn_vs_analytic_max_abs_rad_s:.3e} rad/s"),
         ]
+        if self.contact is not None:
+            c = self.contact
+            rows[4] = ("Exudyn penalty vs event-driven", f"angles over {self.horizon_s:g} s (k = {c['stiffness']:.3g})",
+                       f"{self.exudyn_vs_analytic_max_abs_rad:.3e} rad")
+            rows[5] = ("Exudyn penalty vs event-driven", "angular velocities (jumps at shifted impacts)",
+                       f"{self.exudyn_vs_analytic_max_abs_rad_s:.3e} rad/s")
+            rows.append(("event-driven reference", "impacts / sticks / detachments",
+                         f"{c['impacts']} / {c['sticks']} / {c['detachments']}"))
         w = [max(len(r[i]) for r in rows) for i in range(3)]
         lines = [f"crosscheck: {self.name} ({self.n_links} links)"]
         for k, r in enumerate(rows):
@@ -75,11 +86,31 @@ def crosscheck(config: ChainConfig, n_states: int = 1000, seed: int = 0,
     t0 = time.perf_counter()
     pin_err = compare_with_closed_form(physical, n_states=n_states, seed=seed)
     seconds["pinocchio"] = time.perf_counter() - t0
+    contacts = getattr(config, "limiters", None) or []
+    contact = None
     t0 = time.perf_counter()
-    ref = integrate(config.model, config.x0, config.t_eval, rtol=reference_rtol, atol=reference_atol)
+    if contacts:
+        from analytic.events import integrate_events
+
+        ref, log = integrate_events(config.model, contacts, config.x0, config.t_eval, rtol=reference_rtol,
+                                    atol=reference_atol)
+    else:
+        ref = integrate(config.model, config.x0, config.t_eval, rtol=reference_rtol, atol=reference_atol)
     seconds["analytic"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    ex = ExudynChain(config.model, physical, rtol=config.rtol).simulate(config.x0, config.t_eval)
+    if contacts:
+        from .exudyn_contact import ExudynContactChain
+
+        cm = config.spec.contact_model
+        ex = ExudynContactChain(config.model, physical, contacts, stiffness=cm.stiffness,
+                                angle_stiffness=cm.angle_stiffness, rtol=config.rtol).simulate(config.x0, config.t_eval)
+        contact = {"stiffness": cm.stiffness, "angle_stiffness": cm.angle_stiffness or cm.stiffness,
+                   "contacts": [c.name for c in contacts], "restitution": [c.restitution for c in contacts],
+                   "impacts": len(log.impacts), "sticks": len(log.of_kind("stick")),
+                   "detachments": len(log.of_kind("detach")),
+                   "note": "penalty contact error ~ k^-1/2 (comparisons/contact_convergence.py)"}
+    else:
+        ex = ExudynChain(config.model, physical, rtol=config.rtol).simulate(config.x0, config.t_eval)
     seconds["exudyn"] = time.perf_counter() - t0
     return CrossCheck(
         name=config.name,
@@ -90,6 +121,7 @@ def crosscheck(config: ChainConfig, n_states: int = 1000, seed: int = 0,
         exudyn_vs_analytic_max_abs_rad_s=float(np.max(np.abs(ex.omega - ref.omega))),
         horizon_s=float(config.t_eval[-1] - config.t_eval[0]),
         seconds=seconds,
+        contact=contact,
         analytic=ref,
         exudyn=ex,
     )

@@ -9,6 +9,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -45,13 +46,36 @@ class RunResult:
 
 def run_trajectory(config: ChainConfig, backend: str | None = None) -> tuple[Trajectory, float]:
     """Integrate with the chosen backend; return the trajectory and the wall time [s]."""
+    traj, wall, _ = run_with_events(config, backend)
+    return traj, wall
+
+
+def run_with_events(config: ChainConfig, backend: str | None = None) -> tuple[Trajectory, float, Any]:
+    """As ``run_trajectory``, plus the contact record of a config with limiters: the
+    event log (``analytic.events.EventLog``) of the analytic backend, or for the exudyn
+    backend (penalty contact) a bool array (samples x contacts) of penetration; else None."""
     backend = backend or config.backend
     if backend not in BACKENDS:
         raise SimulationError(f"backend: '{backend}' is not one of {', '.join(BACKENDS)}")
+    contacts = getattr(config, "limiters", None) or []
+    record: Any = None
     t0 = time.perf_counter()
     try:
-        if backend == "analytic":
+        if backend == "analytic" and contacts:
+            from analytic.events import integrate_events
+
+            traj, record = integrate_events(config.model, contacts, config.x0, config.t_eval,
+                                            rtol=config.rtol, atol=config.atol)
+        elif backend == "analytic":
             traj = integrate(config.model, config.x0, config.t_eval, rtol=config.rtol, atol=config.atol)
+        elif contacts:
+            from .exudyn_contact import ExudynContactChain, penetration_mask
+
+            cm = config.spec.contact_model
+            traj = ExudynContactChain(config.model, config.physical, contacts, stiffness=cm.stiffness,
+                                      angle_stiffness=cm.angle_stiffness, rtol=config.rtol).simulate(
+                config.x0, config.t_eval)
+            record = penetration_mask(contacts, traj)
         else:
             from .exudyn_model import ExudynChain
 
@@ -65,18 +89,27 @@ def run_trajectory(config: ChainConfig, backend: str | None = None) -> tuple[Tra
             f"{config.name}: the {backend} run diverged at t = {traj.t[bad]:.6g} s",
             partial=Trajectory(traj.t[:bad], traj.x[:bad]),
         )
-    return traj, wall
+    return traj, wall, record
 
 
 def simulate(config: ChainConfig, backend: str | None = None) -> RunResult:
     """Simulate a configuration; the forcing is sampled into u and torque alongside."""
     backend = backend or config.backend
-    traj, wall = run_trajectory(config, backend)
+    traj, wall, record = run_with_events(config, backend)
     f = config.model.forcing
     u = np.array([f.control(t) for t in traj.t])
     tau = np.array([f.value(t) for t in traj.t])
-    return RunResult(config.name, backend, traj.t, traj.psi.copy(), traj.omega.copy(), u, tau, wall,
-                     {"n_fev": traj.n_fev})
+    info: dict = {"n_fev": traj.n_fev}
+    if record is not None:
+        from analytic.events import EventLog
+
+        info["contact_names"] = [c.name for c in config.limiters]
+        if isinstance(record, EventLog):
+            info["events"] = record
+            info["in_contact"] = record.active_mask(traj.t)
+        else:
+            info["in_contact"] = record
+    return RunResult(config.name, backend, traj.t, traj.psi.copy(), traj.omega.copy(), u, tau, wall, info)
 
 
 def write_run(result: RunResult, config: ChainConfig, out: str | Path) -> Path:
@@ -98,4 +131,6 @@ def write_run(result: RunResult, config: ChainConfig, out: str | Path) -> Path:
                    sample_rate_hz=config.spec.simulation.sample_rate_hz,
                    amplitude_nm=getattr(fspec, "amplitude_nm", None) if forced else None,
                    alpha=getattr(fspec, "duty", 0.5), source="mbs-pendulum simulate")
+    if "events" in result.info:
+        result.info["events"].write_csv(out / f"{stem}_events.csv")
     return csv

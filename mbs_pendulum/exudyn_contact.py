@@ -1,0 +1,238 @@
+"""Rigid limiters in Exudyn: a penalty contact force added to the kinematic tree's user force.
+
+Law
+---
+For every contact of ``analytic.limiters`` (gap g(psi), Jacobian J, see there) with
+penetration delta = -g > 0 and penetration rate delta_dot = -J psi_dot,
+
+    F = max(0, k delta + c delta_dot)            [N, or N m for an angle stop]
+    c = 2 zeta(e) sqrt(k m_eff),  m_eff = 1 / (J M(psi)^-1 J^T)   [kg or kg m^2]
+
+acting along +J^T on the absolute angles (Q_psi = J^T F), i.e. on the tree's relative
+coordinates Q_q = T^T Q_psi, (Q_q)_j = sum_{i>=j} (Q_psi)_i. The damping ratio zeta(e) is
+chosen so that the clamped linear spring-damper alone (m_eff, k, c; no other force during
+the contact) returns exactly the restitution coefficient e: the body leaves when the clamped
+force reaches zero, at delta > 0, with -delta_dot = e v0 (``damping_ratio``). This clamped
+law gives zeta(0.5) = 0.255 (the unclamped formula zeta = -ln e / sqrt(pi^2 + ln^2 e) gives
+0.215, i.e. e_eff = 0.54 with the clamp); e = 0 is not reachable with a finite damper: zeta is capped at ZETA_MAX = 5 (e_eff 0.009;
+the damper force at first touch, 2 zeta sqrt(k m_eff) v0, is then 10x the spring scale; the
+jump can still drive the explicit solver to its minimum step at a first touch, which Exudyn
+reports as a warning and continues; larger caps make that the rule).
+
+As k -> infinity the contact lasts ~ pi sqrt(m_eff / k) and the other forces do nothing
+during it, so the motion converges to Newton's restitution law of ``analytic.events`` (the
+trajectory error of a bounce scales with the contact duration, ~ k^-1/2; a resting contact
+sits at the static deflection ~ lambda / k).
+
+Implementation: ``ExudynContactChain`` subclasses ``ExudynChain`` and installs the Python
+user function (the symbolic one has no contact terms) = the base joint-friction/forcing
+function + the contact forces. Effects other than load-dependent friction are supported
+(the base Python effect function is wrapped likewise).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import Any, Callable
+
+import numpy as np
+
+from analytic import ChainModel, PhysicalChain, Trajectory
+from analytic.limiters import Contact, pack
+
+from .exudyn_model import ExudynChain, python_effect_force_function, python_force_function
+
+ZETA_MAX = 5.0
+
+
+@lru_cache(maxsize=256)
+def restitution_of_damping(zeta: float) -> float:
+    """e of the clamped linear spring-damper (unit mass and stiffness) with damping ratio zeta."""
+    from scipy.integrate import solve_ivp
+
+    if zeta <= 0.0:
+        return 1.0
+
+    def ev(t: float, y: np.ndarray) -> float:
+        return y[0] + 2.0 * zeta * y[1]
+
+    ev.terminal = True  # type: ignore[attr-defined]
+    ev.direction = -1  # type: ignore[attr-defined]
+    t_end = 20.0 + 40.0 * zeta
+    sol = solve_ivp(lambda t, y: [y[1], -y[0] - 2.0 * zeta * y[1]], (0.0, t_end), [0.0, 1.0], events=ev,
+                    rtol=1e-12, atol=1e-14, max_step=0.05)
+    return float(-sol.y_events[0][0][1]) if sol.t_events[0].size else 0.0
+
+
+@lru_cache(maxsize=256)
+def damping_ratio(e: float) -> float:
+    """zeta with restitution_of_damping(zeta) = e (zeta = ZETA_MAX for e below its e_eff)."""
+    from scipy.optimize import brentq
+
+    if e >= 1.0:
+        return 0.0
+    if e <= restitution_of_damping(ZETA_MAX):
+        return ZETA_MAX
+    return float(brentq(lambda z: restitution_of_damping(z) - e, 0.0, ZETA_MAX, xtol=1e-13))
+
+
+def contact_force_function(base: Callable[..., list[float]], contacts: list[Contact], K: np.ndarray,
+                           stiffness: np.ndarray) -> tuple[Callable[..., list[float]], dict[str, Any]]:
+    """Wrap a tree ``forceUserFunction`` with the penalty contact forces (module docstring).
+
+    Returns the function and a dict of counters (calls, calls_in_contact).
+    """
+    n = K.shape[0]
+    G = pack(contacts, n)
+    m = G.shape[0]
+    zeta = np.array([damping_ratio(float(c.restitution)) for c in contacts])
+    k = np.asarray(stiffness, float)
+    stats = {"calls": 0, "in_contact": 0}
+    rows = [(G[j, :n].tolist(), G[j, n:2 * n].tolist(), float(G[j, 2 * n]), float(G[j, 2 * n + 1]),
+             float(G[j, 2 * n + 2])) for j in range(m)]
+    sin, cos, sqrt = math.sin, math.cos, math.sqrt
+
+    def force(mbs: Any, t: float, itemNumber: int, q: list[float], q_t: list[float]) -> list[float]:
+        out = base(mbs, t, itemNumber, q, q_t)
+        stats["calls"] += 1
+        psi = [0.0] * n
+        w = [0.0] * n
+        a = b = 0.0
+        for i in range(n):
+            a += q[i]
+            b += q_t[i]
+            psi[i], w[i] = a, b
+        s = [sin(x) for x in psi]
+        c = [cos(x) for x in psi]
+        Qabs = None
+        for j in range(m):
+            aj, rj, nx, ny, bj = rows[j]
+            g = bj
+            for i in range(n):
+                g += aj[i] * psi[i] + rj[i] * (nx * s[i] - ny * c[i])
+            if g >= 0.0:
+                continue
+            J = [aj[i] + rj[i] * (nx * c[i] + ny * s[i]) for i in range(n)]
+            gd = sum(J[i] * w[i] for i in range(n))
+            M = K * np.cos(np.subtract.outer(psi, psi))
+            Jv = np.array(J)
+            meff = 1.0 / float(Jv @ np.linalg.solve(M, Jv))
+            damp = 2.0 * zeta[j] * sqrt(k[j] * meff)
+            F = k[j] * (-g) + damp * (-gd)
+            if F <= 0.0:
+                continue
+            stats["in_contact"] += 1
+            if Qabs is None:
+                Qabs = [0.0] * n
+            for i in range(n):
+                Qabs[i] += J[i] * F
+        if Qabs is not None:
+            acc = 0.0
+            out = list(out)
+            for jj in range(n - 1, -1, -1):
+                acc += Qabs[jj]
+                out[jj] += acc
+        return out
+
+    return force, stats
+
+
+class ExudynContactChain(ExudynChain):
+    """``ExudynChain`` with penalty contacts for the limiters (module docstring).
+
+    ``stiffness`` [N/m] for point contacts (line, slot), ``angle_stiffness`` [N m/rad] for
+    angle stops (default: ``stiffness``). The Python user function is used (symbolic=False).
+    """
+
+    def __init__(self, model: ChainModel, physical: PhysicalChain | None = None,
+                 contacts: list[Contact] | tuple = (), *, stiffness: float = 1e6,
+                 angle_stiffness: float | None = None, rtol: float = 1e-10, atol: float | None = None,
+                 max_step_s: float | None = 1e-3) -> None:
+        self.contacts = list(contacts)
+        ks = float(stiffness)
+        ka = float(angle_stiffness if angle_stiffness is not None else stiffness)
+        if not (ks > 0 and ka > 0):
+            raise ValueError("contact stiffness must be > 0")
+        self.stiffness = np.array([ka if c.kind == "angle" else ks for c in self.contacts])
+        self.contact_stats: dict[str, Any] = {}
+        self._contact_fn: Any = None
+        self._max_step_s = max_step_s
+        super().__init__(model, physical, symbolic=False, rtol=rtol, atol=atol)
+
+    def _set_segment(self, a: float, b: float, tau: float, h0: float) -> None:
+        """As the base, with the largest step limited to max_step_s (numberOfSteps = span / h_max)."""
+        super()._set_segment(a, b, tau, h0)
+        if self._max_step_s is not None:
+            self._settings.timeIntegration.numberOfSteps = max(1, int(math.ceil((b - a) / self._max_step_s)))
+
+    def _wrap(self, base: Callable[..., list[float]]) -> Any:
+        fn, stats = contact_force_function(base, self.contacts, self.model.lumped.K, self.stiffness)
+        self.contact_stats = stats
+        self._contact_fn = fn  # keep alive
+        return fn
+
+    def _install_plain_force(self) -> None:
+        self.symbolic = False
+        self.mbs.SetObjectParameter(self._tree, "forceUserFunction", self._wrap(python_force_function(self._force)))
+
+    def _install_effect_force(self, effects: Any) -> None:
+        if effects.load:
+            raise NotImplementedError("limiter contact with load-dependent friction is not supported")
+        if self._effects is None:
+            self._effects = effects
+        else:
+            self._effects.assign(effects)
+        fn = self._wrap(python_effect_force_function(self._force, self._effects, self._tree))
+        self.mbs.SetObjectParameter(self._tree, "forceUserFunction", fn)
+        self._active_symbolic = None
+        self.symbolic = False
+
+    def set_model(self, model: ChainModel, physical: PhysicalChain | None = None) -> None:
+        super().set_model(model, physical)
+        if self.model.effects is None or not self.model.effects.active:
+            self._install_plain_force()  # the mass matrix of the contact law follows the model
+
+
+def simulate_contact(model: ChainModel, physical: PhysicalChain | None, contacts: list[Contact], x0: np.ndarray,
+                     t_eval: np.ndarray, stiffness: float = 1e6, angle_stiffness: float | None = None,
+                     atol: float = 1e-10) -> Trajectory:
+    """One run of the penalty model (convenience)."""
+    ch = ExudynContactChain(model, physical, contacts, stiffness=stiffness, angle_stiffness=angle_stiffness,
+                            rtol=atol)
+    return ch.simulate(x0, t_eval)
+
+
+def post_impact_ratio(traj: Trajectory, B: float, Mg: float, stop_angle: float, side: str = "min") -> list[float]:
+    """Effective restitution of each bounce of a frictionless single pendulum on an angle stop:
+    e_k = sqrt(T_after / T_before) with T = E - V(stop) the kinetic energy the free motion would
+    have at the stop (E = B psi_dot^2 / 2 + Mg (1 - cos psi) conserved off contact)."""
+    psi, om = traj.psi[:, 0], traj.omega[:, 0]
+    g = psi - stop_angle if side == "min" else stop_angle - psi
+    E = 0.5 * B * om**2 + Mg * (1 - np.cos(psi))
+    Tstop = E - Mg * (1 - math.cos(stop_angle))
+    free = g > 0
+    out = []
+    i = 0
+    N = psi.size
+    while i < N - 1:
+        if free[i] and not free[i + 1]:
+            j = i + 1
+            while j < N and not free[j]:
+                j += 1
+            if j >= N:
+                break
+            if Tstop[i] > 0:
+                out.append(float(math.sqrt(max(Tstop[j], 0.0) / Tstop[i])))
+            i = j
+        else:
+            i += 1
+    return out
+
+
+def penetration_mask(contacts: list[Contact], traj: Trajectory) -> np.ndarray:
+    """(samples, contacts) bool: the penalty model's contact is compressed (g < 0) at the sample."""
+    psi = traj.psi
+    if not contacts:
+        return np.zeros((len(psi), 0), bool)
+    return np.array([[c.gap(p) < 0.0 for c in contacts] for p in psi], dtype=bool)
