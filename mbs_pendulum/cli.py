@@ -67,6 +67,18 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
     return 0
 
 
+EXAMPLES = ("example-rig",)
+
+
+def _data_dir(arg: str) -> str:
+    """DATA_DIR, or the folder of a bundled example ('example-rig')."""
+    if not Path(arg).exists() and arg in EXAMPLES:
+        from importlib import resources
+
+        return str(resources.files("mbs_pendulum.examples") / arg.replace("-", "_"))
+    return arg
+
+
 def _start_model(data_dir: str, model: str | None, data_links: int, overrides: dict[str, Any]):
     """The starting model: --model, else the folder's published model, else C1 for 3 links."""
     from .config import build_config, load_config
@@ -101,6 +113,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from .data import read_experiments
     from .ident.identify import identify
 
+    args.data_dir = _data_dir(args.data_dir)
     data = read_experiments(args.data_dir)
     cfg = _start_model(args.data_dir, args.model, data.links, _parse_set(args.set))
     fit_runs, held = _split_holdout(data, args.holdout)
@@ -117,6 +130,7 @@ def cmd_close_loop(args: argparse.Namespace) -> int:
     from .ident.closeloop_report import write_closeloop_outputs
     from .predict import predict
 
+    args.data_dir = _data_dir(args.data_dir)
     data = read_experiments(args.data_dir)
     cfg = _start_model(args.data_dir, args.model, data.links, _parse_set(args.set))
     fit_runs, held = _split_holdout(data, args.holdout)
@@ -152,6 +166,7 @@ def cmd_predict(args: argparse.Namespace) -> int:
     from .data import read_experiments
     from .predict import predict
 
+    args.data_dir = _data_dir(args.data_dir)
     data = read_experiments(args.data_dir)
     cfg = load_config(args.model)
     res = predict(cfg, data)
@@ -204,7 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name, func, hlp in (("identify", cmd_identify, "identify parameters and initial conditions from data"),
                             ("close-loop", cmd_close_loop, "identify, find the missing effect, add it, report")):
         i = sub.add_parser(name, help=hlp)
-        i.add_argument("data_dir", help="experiment folder (experiments.yaml + CSV runs)")
+        i.add_argument("data_dir", help="experiment folder (experiments.yaml + CSV runs), or the bundled "
+                                        "example 'example-rig'")
         i.add_argument("--model", default=None, help="starting model CONFIG (default: the folder's published "
                                                      "model, else c1 for 3 links)")
         i.add_argument("--out", required=True, help="output folder")

@@ -70,3 +70,11 @@ def test_console_script_reports_error_without_traceback(tmp_path: Path) -> None:
     p = subprocess.run([sys.executable, "-m", "mbs_pendulum.cli", "simulate", str(bad)], capture_output=True, text=True)
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and "forcing" in p.stderr and "exactly one" in p.stderr
+
+
+def test_bundled_example_rig_is_readable(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    assert main(["predict", "c1", "example-rig", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert len(doc["runs"]) == 3 and doc["rms_rad"] > 0
