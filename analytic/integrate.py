@@ -21,7 +21,7 @@ from scipy.integrate._ivp import dop853_coefficients as _dop
 
 from .chain import Array
 from ._unrolled import rhs_into
-from .dynamics import ChainModel
+from .dynamics import ChainModel, base_size
 
 _NS = _dop.N_STAGES  # 12
 _A = np.ascontiguousarray(_dop.A, dtype=float)
@@ -202,6 +202,30 @@ def _segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C,
     return y, h, i_out, nfev, 0
 
 
+@nb.njit(cache=True)
+def _segments(cuts, taus, y0, rtol, atol, t_eval, out, max_steps, A, B, C, E3, E5, D, p, i_tau):
+    """All smooth segments [cuts_k, cuts_k+1] with link-1 torque taus_k, in one compiled call.
+
+    Returns (y_end, i_out, n_fev, status, failed segment or -1); the step size is carried
+    across a switch."""
+    y = y0.copy()
+    h = -1.0
+    i_out = 0
+    nfev = 0
+    for k in range(cuts.size - 1):
+        a = cuts[k]
+        b = cuts[k + 1]
+        if b <= a:
+            continue
+        p[i_tau] = taus[k]
+        y, h, i_out, nf, status = _segment(a, b, y, h, rtol, atol, t_eval, out, i_out, max_steps,
+                                           A, B, C, E3, E5, D, p)
+        nfev += nf
+        if status != 0:
+            return y, i_out, nfev, status, k
+    return y, i_out, nfev, 0, -1
+
+
 @dataclass
 class Trajectory:
     """Samples of a run: t [s] (n_samples,), x = (psi [rad], psi_dot [rad/s][, extra]) (n_samples, 2n[+k])."""
@@ -238,8 +262,9 @@ def integrate(
 ) -> Trajectory:
     """Integrate the chain from x0 at t_eval[0] and sample the state at t_eval [s].
 
-    Restarts exactly at the forcing's switching instants. Raises IntegrationError (with
-    the samples computed so far attached as ``.partial``) when the solution diverges.
+    Restarts exactly at the forcing's switching instants (all segments in one compiled
+    call). ``max_steps`` bounds each segment. Raises IntegrationError (with the samples
+    computed so far attached as ``.partial``) when the solution diverges.
     """
     t_eval = np.ascontiguousarray(t_eval, dtype=float)
     if t_eval.ndim != 1 or t_eval.size < 1 or np.any(np.diff(t_eval) < 0):
@@ -252,27 +277,17 @@ def integrate(
     if x0.size != model.n_state:
         raise ValueError(f"x0 has {x0.size} entries, expected {model.n_state}")
     cuts = np.concatenate([[t0], model.forcing.switch_times(t0, tf), [tf]])
+    taus = np.array([model.forcing.segment_value(a, b) for a, b in zip(cuts[:-1], cuts[1:])])
     out = np.full((t_eval.size, x0.size), np.nan)
-    y = x0
-    h = -1.0
-    i_out = 0
-    nfev = 0
-    for a, b in zip(cuts[:-1], cuts[1:]):
-        if b <= a:
-            continue
-        p = model.packed(model.forcing.segment_value(a, b))
-        y, h_next, i_out, nf, status = _segment(
-            a, b, y, h, rtol, atol, t_eval, out, i_out, max_steps,
-            _A, _B, _C, _E3, _E5, _D, p,
-        )
-        nfev += nf
-        if status != 0:
-            why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
-            err = IntegrationError(f"integration failed at t = {a:.6g}..{b:.6g} s: {why}")
-            err.partial = Trajectory(t_eval[:i_out].copy(), out[:i_out].copy(), nfev)  # type: ignore[attr-defined]
-            raise err
-        # keep the step size across a switch, but not larger than the coming segment
-        h = h_next
+    p = model.packed(0.0)
+    i_tau = base_size(model.n_links) - 4  # the tau_const slot of p
+    _, i_out, nfev, status, k = _segments(cuts, taus, x0, rtol, atol, t_eval, out, max_steps,
+                                          _A, _B, _C, _E3, _E5, _D, p, i_tau)
+    if status != 0:
+        why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
+        err = IntegrationError(f"integration failed at t = {cuts[k]:.6g}..{cuts[k + 1]:.6g} s: {why}")
+        err.partial = Trajectory(t_eval[:i_out].copy(), out[:i_out].copy(), nfev)  # type: ignore[attr-defined]
+        raise err
     if t0 == tf:
         out[0] = x0
     return Trajectory(t_eval, out, nfev)
