@@ -46,13 +46,16 @@ def main(argv: list[str] | None = None) -> int:
                      "fcr_before": doc["fcr_before"], "fcr_after": doc["fcr_after"],
                      "noise_floor": doc["noise_floor_estimate"], "held_out": doc["holdout_runs"]})
     OUT.mkdir(parents=True, exist_ok=True)
-    lines = ["| rig | held-out pieces | published RMS [rad] | ours RMS [rad] | change | verdict (effect) |",
-             "| --- | ---: | ---: | ---: | ---: | --- |"]
+    lines = ["| rig | held-out pieces | published RMS [rad] | ours, C1 structure [rad] | ours, after close-loop [rad] "
+             "| change (C1 / close-loop) | verdict (effects tried) |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | --- |"]
     for r in rows:
         eff = ", ".join(f"{e['name']} {next(v for k, v in e.items() if k != 'name')}" for e in
                         (r["effect_added"] or r["partial_effects"])) or "-"
-        lines.append(f"| {r['set']} | {len(r['held_out'])} | {r['published_rms_rad']:.3e} | {r['ours_rms_rad']:.3e} | "
-                     f"{-r['reduction_percent']:+.0f} % | {r['verdict']} ({eff}) |")
+        base_change = 100 * (r["base_rms_rad"] / r["published_rms_rad"] - 1)
+        lines.append(f"| {r['set']} | {len(r['held_out'])} | {r['published_rms_rad']:.3e} | {r['base_rms_rad']:.3e} | "
+                     f"{r['ours_rms_rad']:.3e} | {base_change:+.0f} % / {-r['reduction_percent']:+.0f} % | "
+                     f"{r['verdict']} ({eff}) |")
     (OUT / "table.md").write_text("\n".join(lines) + "\n")
     (OUT / "table.json").write_text(json.dumps(rows, indent=2))
     print("\n".join(lines))

@@ -129,7 +129,7 @@ def test_gravity_pendulum_bounces_match_quadrature() -> None:
         top = math.acos(1 - E / Mg)  # the turning point on the far side
         # substitution psi = top + (psi_s - top) (1 - u^2) removes the turning-point singularity
         f = lambda u: 2 * u * (psi_s - top) / math.sqrt(max(2 * (E - V(top + (psi_s - top) * (1 - u * u))) / B, 1e-300))  # noqa: E731
-        return 2 * abs(quad(f, 0, 1, epsabs=1e-14, epsrel=1e-12, limit=200)[0])
+        return 2 * abs(quad(f, 0, 1, epsabs=1e-13, epsrel=1e-11, limit=400)[0])
 
     E0 = V(psi0)
     v0 = math.sqrt(2 * (E0 - V(psi_s)) / B)
