@@ -83,8 +83,7 @@ from ._unrolled import rhs_into
 from .chain import Array
 from .dynamics import ChainModel
 from .integrate import (
-    _A, _B, _C, _D, _E3, _E5, _NS, MAX_FACTOR, MIN_FACTOR, SAFETY, IntegrationError, Trajectory,
-    _eval_dense, _stage_sum,
+    _A, _B, _C, _D, _E3, _E5, _NS, IntegrationError, Trajectory, _eval_dense, _stage_sum, error_norm, step_factor,
 )
 from .limiters import Contact, LimiterError, pack
 
@@ -341,30 +340,10 @@ def _event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A,
         while True:
             _rk_step_c(t, y, h, Kst, ynew, ytmp, A, B, C, p, work, G, act, beta, lam)
             nfev += _NS
-            e5n = 0.0
-            e3n = 0.0
-            finite = True
-            for i in range(n2):
-                e5 = 0.0
-                e3 = 0.0
-                for j in range(_NS + 1):
-                    e5 += E5[j] * Kst[j, i]
-                    e3 += E3[j] * Kst[j, i]
-                sc = atol + max(abs(y[i]), abs(ynew[i])) * rtol
-                e5n += (e5 / sc) ** 2
-                e3n += (e3 / sc) ** 2
-                if not np.isfinite(ynew[i]):
-                    finite = False
-            if not finite:
-                err = np.inf
-            elif e5n == 0.0 and e3n == 0.0:
-                err = 0.0
-            else:
-                err = h * e5n / np.sqrt((e5n + 0.01 * e3n) * n2)
+            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, E3, E5)
+            fac = step_factor(err)
             if err < 1.0:
-                fac = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** (-1.0 / 8.0))
                 break
-            fac = MIN_FACTOR if not np.isfinite(err) else max(MIN_FACTOR, SAFETY * err ** (-1.0 / 8.0))
             h *= fac
             last = False
             if h < min_step:

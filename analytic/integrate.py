@@ -95,6 +95,42 @@ def _eval_dense(F, y_old, x, out):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def error_norm(Kst, y, ynew, h, rtol, atol, E3, E5):
+    """DOP853's error measure of a step (Hairer's 5th/3rd-order blend): (err, finite);
+    err < 1 accepts the step, err = inf if the new state is not finite."""
+    n2 = y.size
+    e5n = 0.0
+    e3n = 0.0
+    finite = True
+    for i in range(n2):
+        e5 = 0.0
+        e3 = 0.0
+        for j in range(_NS + 1):
+            e5 += E5[j] * Kst[j, i]
+            e3 += E3[j] * Kst[j, i]
+        sc = atol + max(abs(y[i]), abs(ynew[i])) * rtol
+        e5n += (e5 / sc) ** 2
+        e3n += (e3 / sc) ** 2
+        if not np.isfinite(ynew[i]):
+            finite = False
+    if not finite:
+        return np.inf, False
+    if e5n == 0.0 and e3n == 0.0:
+        return 0.0, True
+    return h * e5n / np.sqrt((e5n + 0.01 * e3n) * n2), True
+
+
+@nb.njit(cache=True, error_model="numpy")
+def step_factor(err):
+    """The next step size over this one: 0.9 err^(-1/8), clipped to [0.2, 10]."""
+    if err == 0.0:
+        return MAX_FACTOR
+    if not np.isfinite(err):
+        return MIN_FACTOR
+    return min(MAX_FACTOR, max(MIN_FACTOR, SAFETY * err ** (-1.0 / 8.0)))
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C, E3, E5, D, p):
     """Integrate from t0 to t1; write dense output at t_eval[i_out:] <= t1 into out.
 
@@ -159,30 +195,10 @@ def _segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C,
         while True:
             _rk_step(t, y, h, Kst, ynew, ytmp, A, B, C, p, work)
             nfev += _NS
-            e5n = 0.0
-            e3n = 0.0
-            finite = True
-            for i in range(n2):
-                e5 = 0.0
-                e3 = 0.0
-                for j in range(_NS + 1):
-                    e5 += E5[j] * Kst[j, i]
-                    e3 += E3[j] * Kst[j, i]
-                sc = atol + max(abs(y[i]), abs(ynew[i])) * rtol
-                e5n += (e5 / sc) ** 2
-                e3n += (e3 / sc) ** 2
-                if not np.isfinite(ynew[i]):
-                    finite = False
-            if not finite:
-                err = np.inf
-            elif e5n == 0.0 and e3n == 0.0:
-                err = 0.0
-            else:
-                err = h * e5n / np.sqrt((e5n + 0.01 * e3n) * n2)
+            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, E3, E5)
+            fac = step_factor(err)
             if err < 1.0:
-                fac = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err ** (-1.0 / 8.0))
                 break
-            fac = MIN_FACTOR if not np.isfinite(err) else max(MIN_FACTOR, SAFETY * err ** (-1.0 / 8.0))
             h *= fac
             last = False
             if h < min_step:
