@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
                               ref, args.target, args.repeat),
         "exudyn": at_target("exudyn", make_exudyn, ref, args.target, args.repeat),
         "scipy": at_target("scipy", lambda tol: (lambda: run_scipy(m, x0, te, tol)), ref, args.target,
-                           max(1, args.repeat // 3)),
+                           args.repeat),
     }
     span = float(te[-1] - te[0])
     out = {
