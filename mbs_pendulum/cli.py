@@ -1,4 +1,4 @@
-"""Command line: ``mbs-pendulum simulate|crosscheck|identify|close-loop|predict|virtual-rig``.
+"""Command line: ``mbs-pendulum simulate|crosscheck|identify|close-loop|predict|virtual-rig|lyapunov|bifurcation``.
 
 CONFIG is a YAML path or a bundled preset's name (a1, b1, c1). Errors in the input are
 printed as one line naming the field, file or line, with exit code 2.
@@ -253,6 +253,11 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--no-decaying", action="store_true")
     v.set_defaults(func=cmd_virtual_rig)
+
+    from .analysis.cli_commands import add_bifurcation_parser, add_lyapunov_parser
+
+    add_lyapunov_parser(sub)
+    add_bifurcation_parser(sub)
     return p
 
 

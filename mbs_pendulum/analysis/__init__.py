@@ -1,0 +1,2 @@
+"""Non-smooth dynamics analysis: Lyapunov spectra, stroboscopic map / periodic orbits /
+Floquet multipliers, bifurcation sweeps (see the submodules)."""

@@ -1,0 +1,233 @@
+"""Bifurcation diagrams by sweeping a config parameter with continuation.
+
+For each value of the parameter (a dotted config path, e.g. ``forcing.frequency_hz``,
+applied with ``mbs_pendulum.config.apply_overrides`` + ``build_config``), the chain is
+integrated for ``transient_periods`` forcing periods from the final state of the previous
+value (continuation; the first value starts from the config's initial state or ``x0``)
+and then sampled at the forcing period ``samples`` times (stroboscopic map). Each value
+restarts at t = 0 from a state taken at a multiple of the period, so the forcing phase is
+continuous. Sweeping up and down exposes coexisting attractors as hysteresis.
+
+Branches (a direction and a starting state) are independent and run through an executor:
+``concurrent.futures.ProcessPoolExecutor`` locally, or Dask distributed when a scheduler
+address is given (``dask.distributed`` must be importable; the workers must see the
+output folder, e.g. a shared filesystem). Every finished step is appended as one JSON
+line to ``OUT/<branch>.jsonl`` (flushed), so an interrupted sweep resumes from the last
+finished step of each branch.
+
+JSONL record: {"branch", "direction", "index", "param", "value", "samples": [[x_1..x_2n],
+...], "x_final": [...], "seconds", "failed": null | message}; with limiters (event-driven
+integration by ``analytic.events.integrate_events``) also the counts of "impacts",
+"grazing" impacts (|v_n| below the log's grazing threshold) and "sticks" (starts of
+permanent contact) in the sampled window, so grazing along a sweep is visible. A failed
+step (integration error, or a continued state the event integrator rejects) is recorded
+with "failed" and the next step restarts from the config's initial state.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SWEEP_META = "sweep.json"
+
+
+@dataclass(frozen=True)
+class Branch:
+    """One continuation run: values in sweep order, a start state (None: the config's)."""
+
+    name: str
+    direction: str  # "up" | "down"
+    values: tuple[float, ...]
+    x0: tuple[float, ...] | None = None
+
+
+def _build(doc: dict, base: str | None, source: str | None, param: str, value: float):
+    from mbs_pendulum.config import apply_overrides, build_config
+
+    return build_config(apply_overrides(doc, {param: float(value)}, source), source, Path(base) if base else None)
+
+
+def read_records(path: Path) -> list[dict]:
+    """The complete JSON lines of a branch file (a torn last line is ignored)."""
+    out = []
+    if not path.is_file():
+        return out
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            break
+    return out
+
+
+def run_branch(doc: dict, base: str | None, source: str | None, param: str, branch: Branch, out_dir: str,
+               transient_periods: int = 20, samples: int = 10, rtol: float = 1e-8, atol: float = 1e-10) -> str:
+    """Run (or resume) one branch, appending to out_dir/<name>.jsonl; returns the path."""
+    from analytic.integrate import IntegrationError, integrate
+
+    path = Path(out_dir) / f"{branch.name}.jsonl"
+    done = read_records(path)
+    if done:  # rewrite without a torn tail, then continue from the last finished step
+        path.write_text("".join(json.dumps(r) + "\n" for r in done))
+    x = None
+    if done:
+        x = np.array(done[-1]["x_final"], float)
+    elif branch.x0 is not None:
+        x = np.array(branch.x0, float)
+    with path.open("a") as fh:
+        for i in range(len(done), len(branch.values)):
+            v = branch.values[i]
+            t_start = time.perf_counter()
+            cfg = _build(doc, base, source, param, v)
+            if x is None:
+                x = cfg.x0.copy()
+            T = float(cfg.model.forcing.period_s)
+            grid = T * np.arange(transient_periods + samples + 1)
+            rec: dict[str, Any] = {"branch": branch.name, "direction": branch.direction, "index": i,
+                                   "param": param, "value": float(v), "failed": None}
+            try:
+                if cfg.limiters:
+                    from analytic.events import integrate_events
+
+                    tr, log = integrate_events(cfg.model, cfg.limiters, x, grid, rtol, atol)
+                    t_meas = grid[transient_periods]
+                    ev = [e for e in log.events if e.t >= t_meas]
+                    rec["impacts"] = sum(e.kind == "impact" for e in ev)
+                    rec["grazing"] = sum(e.kind == "impact" and bool(e.grazing) for e in ev)
+                    rec["sticks"] = sum(e.kind == "stick" for e in ev)
+                else:
+                    tr = integrate(cfg.model, x, grid, rtol, atol)
+                S = tr.x[transient_periods + 1:]
+                x = tr.x[-1].copy()
+                rec["samples"] = S.tolist()
+            except (IntegrationError, ValueError) as exc:
+                rec["samples"] = []
+                rec["failed"] = str(exc)
+                x = cfg.x0.copy()
+            rec["x_final"] = x.tolist()
+            rec["seconds"] = time.perf_counter() - t_start
+            fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+    return str(path)
+
+
+def _executor(workers: int | None, scheduler: str | None):
+    if scheduler:
+        try:
+            from dask.distributed import Client
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise RuntimeError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from exc
+        return Client(scheduler)
+    return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+
+
+def sweep(config: str | dict, param: str, start: float, stop: float, steps: int, out_dir: str | Path,
+          both_directions: bool = True, workers: int | None = None, scheduler: str | None = None,
+          transient_periods: int = 20, samples: int = 10, initial_states: list | None = None,
+          overrides: dict | None = None, rtol: float = 1e-8, atol: float = 1e-10) -> dict[str, list[dict]]:
+    """Sweep ``param`` over linspace(start, stop, steps) upward (and downward), each branch
+    (direction x initial state) one task; returns {branch name: records}. Resumes from
+    out_dir if it holds a sweep with the same settings (else raises ValueError)."""
+    from mbs_pendulum.config import apply_overrides, load_yaml
+
+    if isinstance(config, dict):
+        doc, source, base = config, None, None
+    else:
+        doc, source, base_p = load_yaml(config)
+        base = str(base_p)
+    if overrides:
+        doc = apply_overrides(doc, overrides, source)
+    values = np.linspace(float(start), float(stop), int(steps))
+    up, down = tuple(np.sort(values).tolist()), tuple(np.sort(values)[::-1].tolist())
+    starts = initial_states or [None]
+    branches = []
+    for j, x0 in enumerate(starts):
+        tag = "" if len(starts) == 1 else f"_ic{j}"
+        xt = None if x0 is None else tuple(float(v) for v in x0)
+        branches.append(Branch("up" + tag, "up", up, xt))
+        if both_directions:
+            branches.append(Branch("down" + tag, "down", down, xt))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {"param": param, "values": values.tolist(), "both_directions": both_directions,
+            "transient_periods": transient_periods, "samples": samples, "rtol": rtol, "atol": atol,
+            "branches": [b.name for b in branches], "initial_states": [None if x is None else list(map(float, x))
+                                                                     for x in starts], "source": source}
+    mpath = out / SWEEP_META
+    if mpath.is_file():
+        old = json.loads(mpath.read_text())
+        if old != meta:
+            raise ValueError(f"{out} holds a different sweep ({mpath}); use another --out folder")
+    else:
+        mpath.write_text(json.dumps(meta, indent=1))
+    args = [(doc, base, source, param, b, str(out), transient_periods, samples, rtol, atol) for b in branches]
+    if (workers == 1 and not scheduler) or len(branches) == 1 and not scheduler:
+        for a in args:
+            run_branch(*a)
+    else:
+        ex = _executor(workers, scheduler)
+        try:
+            if scheduler:
+                futs = [ex.submit(run_branch, *a, pure=False) for a in args]
+                ex.gather(futs)
+            else:
+                futs = [ex.submit(run_branch, *a) for a in args]
+                for f in futs:
+                    f.result()
+        finally:
+            if scheduler:
+                ex.close()
+            else:
+                ex.shutdown()
+    return {b.name: read_records(out / f"{b.name}.jsonl") for b in branches}
+
+
+def hysteresis(records_up: list[dict], records_down: list[dict], coord: int = 0, tol: float = 1e-3) -> list[float]:
+    """Parameter values where the up and down branches sit on different attractors
+    (stroboscopic samples of coordinate ``coord`` differ by more than tol)."""
+    down = {round(r["value"], 12): r for r in records_down}
+    out = []
+    for r in records_up:
+        d = down.get(round(r["value"], 12))
+        if d is None or not r["samples"] or not d["samples"]:
+            continue
+        a = np.sort(np.array(r["samples"])[:, coord])
+        b = np.sort(np.array(d["samples"])[:, coord])
+        if np.max(np.abs(a - b)) > tol:
+            out.append(r["value"])
+    return out
+
+
+def plot_diagram(results: dict[str, list[dict]], path, coords=(0, 1, 2), xlabel: str = "f [Hz]") -> None:
+    """Stroboscopic samples against the parameter, one row per direction (increasing /
+    decreasing, as in the paper's Fig. 6), one column per coordinate (psi_i)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(results)
+    fig, axes = plt.subplots(len(names), len(coords), figsize=(4 * len(coords), 2.8 * len(names)),
+                             squeeze=False, sharex=True)
+    for r_i, name in enumerate(names):
+        recs = results[name]
+        for c_i, c in enumerate(coords):
+            ax = axes[r_i, c_i]
+            xs = [r["value"] for r in recs for _ in r["samples"]]
+            ys = [s[c] for r in recs for s in r["samples"]]
+            ax.scatter(xs, ys, s=0.5, color="k" if name.startswith("up") else "C3")
+            ax.set_ylabel(f"ψ{c + 1} [rad]" if c < 3 else f"x{c + 1}")
+            ax.set_title(f"{name} ({'increasing' if name.startswith('up') else 'decreasing'})", fontsize=9)
+            if r_i == len(names) - 1:
+                ax.set_xlabel(xlabel)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)

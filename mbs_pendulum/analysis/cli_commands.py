@@ -1,0 +1,118 @@
+"""The ``lyapunov`` and ``bifurcation`` commands (registered by ``mbs_pendulum.cli``):
+
+    sub = parser.add_subparsers(...)
+    add_lyapunov_parser(sub)
+    add_bifurcation_parser(sub)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from mbs_pendulum.errors import MbsPendulumError
+
+
+def _parse_set(items):
+    from mbs_pendulum.cli import _parse_set as ps
+
+    return ps(items)
+
+
+def cmd_lyapunov(args: argparse.Namespace) -> int:
+    from mbs_pendulum.config import load_config
+
+    from .lyapunov import lyapunov_spectrum, plot_running
+
+    cfg = load_config(args.config, _parse_set(args.set))
+    if cfg.limiters:
+        raise MbsPendulumError(f"{cfg.source}: limiters: Lyapunov spectra through impacts are not "
+                               "implemented yet (only the smooth chain)")
+    if not hasattr(cfg.model.forcing, "period_s"):
+        raise MbsPendulumError(f"{cfg.source}: forcing.type: a periodic forcing (square or sine) is needed")
+    t = time.perf_counter()
+    try:
+        res = lyapunov_spectrum(cfg.model, cfg.x0, periods=args.periods, transient_periods=args.transient,
+                                h_max=args.h_max, phase=not args.no_phase)
+    except (ValueError, FloatingPointError) as exc:
+        raise MbsPendulumError(f"{cfg.source}: {exc}") from None
+    wall = time.perf_counter() - t
+    files = []
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        plot_running(res, out / "lyapunov_running.png")
+        files.append(out / "lyapunov_running.png")
+        (out / "lyapunov.json").write_text(json.dumps({**res.to_json(), "wall_s": wall}, indent=2))
+        files.append(out / "lyapunov.json")
+    if args.json:
+        print(json.dumps({**res.to_json(), "config": cfg.name, "wall_s": wall}, indent=2))
+    else:
+        print(f"{cfg.name}: {res.exponents.size} exponents over {res.periods} periods "
+              f"(T = {res.period_s:.6g} s, after {res.transient_periods} transient) in {wall:.2f} s")
+        print("  " + ", ".join(f"{v:.5g}" for v in res.exponents) + " [1/s]")
+        print(f"  sum {res.exponents.sum():.6g}, mean divergence {res.mean_divergence:.6g} [1/s]")
+        for f in files:
+            print(f"  wrote {f}")
+    return 0
+
+
+def add_lyapunov_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("lyapunov", help="Lyapunov spectrum (state + forcing phase) of a forced chain")
+    p.add_argument("config", help="YAML config path or preset name")
+    p.add_argument("--periods", type=int, default=200, help="forcing periods averaged (default 200)")
+    p.add_argument("--transient", type=int, default=20, help="forcing periods skipped first (default 20)")
+    p.add_argument("--h-max", type=float, default=0.003, help="RK4 step [s] (default 0.003)")
+    p.add_argument("--no-phase", action="store_true", help="state exponents only (2n, no phase direction)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (-inf as \"-inf\")")
+    p.add_argument("--out", default=None, help="folder for lyapunov.json and the running-estimate plot")
+    p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
+    p.set_defaults(func=cmd_lyapunov)
+    return p
+
+
+def cmd_bifurcation(args: argparse.Namespace) -> int:
+    from .bifurcation import hysteresis, plot_diagram, sweep
+
+    a, b = args.range
+    t = time.perf_counter()
+    try:
+        res = sweep(args.config, args.param, a, b, args.steps, args.out, both_directions=args.both_directions,
+                    workers=args.workers, scheduler=args.scheduler, transient_periods=args.transient,
+                    samples=args.samples, overrides=_parse_set(args.set))
+    except (ValueError, NotImplementedError, RuntimeError) as exc:
+        raise MbsPendulumError(str(exc)) from None
+    wall = time.perf_counter() - t
+    out = Path(args.out)
+    png = out / "bifurcation.png"
+    plot_diagram(res, png, xlabel=args.param)
+    n = sum(len(r) for r in res.values())
+    print(f"{n} steps in {len(res)} branches in {wall:.1f} s")
+    if "up" in res and "down" in res:
+        h = hysteresis(res["up"], res["down"])
+        print(f"  hysteresis (up and down on different attractors) at {len(h)} values"
+              + (f": {min(h):.6g} .. {max(h):.6g}" if h else ""))
+    for name in res:
+        print(f"  wrote {out / (name + '.jsonl')}")
+    print(f"  wrote {png}")
+    return 0
+
+
+def add_bifurcation_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("bifurcation", help="bifurcation diagram: sweep a parameter with continuation")
+    p.add_argument("config", help="YAML config path or preset name")
+    p.add_argument("--param", required=True, help="dotted config path, e.g. forcing.frequency_hz")
+    p.add_argument("--range", nargs=2, type=float, required=True, metavar=("A", "B"))
+    p.add_argument("--steps", type=int, required=True)
+    p.add_argument("--both-directions", action="store_true", help="sweep up and down (hysteresis)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, default=None, help="local processes (default: CPU count)")
+    g.add_argument("--scheduler", default=None, help="Dask distributed scheduler address (tcp://host:8786)")
+    p.add_argument("--transient", type=int, default=20, help="periods before sampling at each value")
+    p.add_argument("--samples", type=int, default=10, help="stroboscopic samples at each value")
+    p.add_argument("--out", required=True, help="output folder (JSONL per branch; resumes if present)")
+    p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
+    p.set_defaults(func=cmd_bifurcation)
+    return p
