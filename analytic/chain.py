@@ -211,7 +211,6 @@ def physical_from_lumped(
     not enter the dynamics; default 2 s_n).
     """
     check_realisable(lumped)
-    n = lumped.n_links
     a, B = lumped.first_moment_kgm, lumped.B
     ell = lumped.length_m.copy()
 

@@ -736,7 +736,6 @@ def _accel_lcp(ch: _Chain, t: float, y: Array, S: list[int]) -> Array:
     """Reactions lambda_S >= 0 of the acceleration LCP at state y (normal velocities ~0)."""
     if not S:
         return np.zeros(0)
-    n = ch.n
     a0 = ch.acc0(t, y)
     rows = [ch.gjd(k, y) for k in S]
     Jc = np.array([r[3] for r in rows])

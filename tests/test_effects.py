@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from analytic import (
     ChainModel,
     JointResistance,
     NoForcing,
-    SquareWave,
     chain_rhs,
     energy,
     integrate,

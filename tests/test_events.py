@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy.integrate import quad
 
 from analytic import ChainModel, JointResistance, LumpedChain, NoForcing, SineForcing, energy, physical_from_lumped
-from analytic.events import EventSettings, contact_reactions, impact_map, integrate_events, solve_lcp
+from analytic.events import contact_reactions, impact_map, integrate_events, solve_lcp
 from analytic.forcing import Forcing
 from analytic.limiters import angle_stop, point_line, point_position
 from tests.conftest import c1_lumped, c1_model

@@ -6,8 +6,6 @@ Outputs in DIR: ``identified_model.yaml`` (accepted by `simulate`), ``report.jso
 
 from __future__ import annotations
 
-import json
-import math
 import sys
 import time
 from dataclasses import dataclass
@@ -22,7 +20,7 @@ from ..errors import ConfigError
 from .optimizers import OPTIMIZERS, Checkpoint, FitResult
 from .parameters import EffectTerm, ModelStructure
 from .problem import IdentificationProblem, RunData, prepare_runs
-from .uncertainty import parameter_uncertainty, strongest_correlations
+from .uncertainty import parameter_uncertainty
 
 DEFAULT_GAUGE = "M1"
 
@@ -185,11 +183,3 @@ def initial_fcr(structure: ModelStructure, runs: list[RunData]) -> float:
     """F_cr of the starting model (initial states from the data)."""
     p = IdentificationProblem(structure, runs)
     return p.fcr(p.pack())
-
-
-def finite(x: float) -> float | None:
-    return x if math.isfinite(x) else None
-
-
-def json_dump(path: Path, doc: dict) -> None:
-    path.write_text(json.dumps(doc, indent=2, default=lambda o: o.tolist() if isinstance(o, np.ndarray) else str(o)))

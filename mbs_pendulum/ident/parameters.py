@@ -16,7 +16,7 @@ from typing import Iterable
 
 import numpy as np
 
-from analytic import ChainModel, JointResistance, LumpedChain, RecordedForcing, SquareWave, physical_from_lumped
+from analytic import ChainModel, JointResistance, LumpedChain, RecordedForcing, physical_from_lumped
 from analytic.dynamics import Effects
 from analytic.forcing import Forcing
 
@@ -273,7 +273,3 @@ class ModelStructure:
     def chain_model(self, v: dict[str, float], t: np.ndarray, u: np.ndarray | None) -> ChainModel:
         L = self.lumped(v)
         return ChainModel(L, self.resistance(v), self.forcing(v, t, u), self.effects(v, L))
-
-
-def square_forcing_for(structure: ModelStructure, v: dict[str, float], frequency_hz: float) -> SquareWave:
-    return SquareWave(structure.amplitude_nm or 0.0, 2 * math.pi * frequency_hz, 0.0, 0.5, v.get("dq", 0.0))

@@ -10,7 +10,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from ..config import ChainConfig  # noqa: E402
 from ..data import ExperimentSet  # noqa: E402
