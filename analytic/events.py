@@ -83,7 +83,7 @@ from ._unrolled import rhs_into
 from .chain import Array
 from .dynamics import ChainModel
 from .integrate import (
-    _A, _B, _C, _D, _E3, _E5, _NS, IntegrationError, Trajectory, _eval_dense, _stage_sum, error_norm, step_factor,
+    _A, _B, _C, _D, _E3, _E5, _NS, IntegrationError, Trajectory, _eval_dense, _stage_sum, error_norm, start_step, start_step_trial, step_factor,
 )
 from .limiters import Contact, LimiterError, pack
 
@@ -296,29 +296,12 @@ def _event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A,
         g0[w], gd0[w], _ = _gap(G, watch[w], n, y, J)
     h = h0
     if h <= 0.0:
-        d0 = 0.0
-        d1 = 0.0
-        for i in range(n2):
-            sc = atol + abs(y[i]) * rtol
-            d0 += (y[i] / sc) ** 2
-            d1 += (Kst[0, i] / sc) ** 2
-        d0 = np.sqrt(d0 / n2)
-        d1 = np.sqrt(d1 / n2)
-        h_ = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+        h_, d1 = start_step_trial(y, Kst[0], rtol, atol)
         for i in range(n2):
             ytmp[i] = y[i] + h_ * Kst[0, i]
         _rhs_c(t + h_, ytmp, Kst[1], p, work, G, act, beta, lam)
         nfev += 1
-        d2 = 0.0
-        for i in range(n2):
-            sc = atol + abs(y[i]) * rtol
-            d2 += ((Kst[1, i] - Kst[0, i]) / sc) ** 2
-        d2 = np.sqrt(d2 / n2) / h_
-        if d1 <= 1e-15 and d2 <= 1e-15:
-            h1 = max(1e-6, h_ * 1e-3)
-        else:
-            h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
-        h = min(100.0 * h_, h1)
+        h = start_step(y, Kst[0], Kst[1], h_, d1, rtol, atol)
     n_eval = t_eval.size
     while i_out < n_eval and t_eval[i_out] <= t0:
         if t_eval[i_out] == t0:

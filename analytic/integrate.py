@@ -95,6 +95,39 @@ def _eval_dense(F, y_old, x, out):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def start_step_trial(y, f0, rtol, atol):
+    """First half of Hairer's starting-step heuristic: a trial step h_ from |y| and |f(y)|
+    (weighted RMS norms d0, d1); returns (h_, d1). Evaluate f at y + h_ f0, then call start_step."""
+    n2 = y.size
+    d0 = 0.0
+    d1 = 0.0
+    for i in range(n2):
+        sc = atol + abs(y[i]) * rtol
+        d0 += (y[i] / sc) ** 2
+        d1 += (f0[i] / sc) ** 2
+    d0 = np.sqrt(d0 / n2)
+    d1 = np.sqrt(d1 / n2)
+    h_ = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    return h_, d1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def start_step(y, f0, f1, h_, d1, rtol, atol):
+    """Second half: h = min(100 h_, (0.01 / max(d1, d2))^(1/8)), d2 ~ |f'| from f1 = f(y + h_ f0)."""
+    n2 = y.size
+    d2 = 0.0
+    for i in range(n2):
+        sc = atol + abs(y[i]) * rtol
+        d2 += ((f1[i] - f0[i]) / sc) ** 2
+    d2 = np.sqrt(d2 / n2) / h_
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h_ * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
+    return min(100.0 * h_, h1)
+
+
+@nb.njit(cache=True, error_model="numpy")
 def error_norm(Kst, y, ynew, h, rtol, atol, E3, E5):
     """DOP853's error measure of a step (Hairer's 5th/3rd-order blend): (err, finite);
     err < 1 accepts the step, err = inf if the new state is not finite."""
@@ -150,30 +183,12 @@ def _segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C,
     nfev = 1
     h = h0
     if h <= 0.0:
-        # Hairer's starting step
-        d0 = 0.0
-        d1 = 0.0
-        for i in range(n2):
-            sc = atol + abs(y[i]) * rtol
-            d0 += (y[i] / sc) ** 2
-            d1 += (Kst[0, i] / sc) ** 2
-        d0 = np.sqrt(d0 / n2)
-        d1 = np.sqrt(d1 / n2)
-        h_ = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+        h_, d1 = start_step_trial(y, Kst[0], rtol, atol)
         for i in range(n2):
             ytmp[i] = y[i] + h_ * Kst[0, i]
         rhs_into(t + h_, ytmp, Kst[1], p, work)
         nfev += 1
-        d2 = 0.0
-        for i in range(n2):
-            sc = atol + abs(y[i]) * rtol
-            d2 += ((Kst[1, i] - Kst[0, i]) / sc) ** 2
-        d2 = np.sqrt(d2 / n2) / h_
-        if d1 <= 1e-15 and d2 <= 1e-15:
-            h1 = max(1e-6, h_ * 1e-3)
-        else:
-            h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
-        h = min(100.0 * h_, h1)
+        h = start_step(y, Kst[0], Kst[1], h_, d1, rtol, atol)
     n_eval = t_eval.size
     while i_out < n_eval and t_eval[i_out] <= t0:
         if t_eval[i_out] == t0:
