@@ -475,6 +475,9 @@ def build_config(raw: Any, source: str | None = None, base: Path | None = None) 
     if not np.isfinite(samples) or samples > 5e7:
         raise ConfigError("simulation.t_end_s", f"{samples:.3g} output samples "
                           "((t_end_s - t_start_s) x sample_rate_hz) is too many (limit 5e7)", source)
+    if samples < 1.0:
+        raise ConfigError("simulation.sample_rate_hz", f"the span t_end_s - t_start_s = "
+                          f"{sim.t_end_s - sim.t_start_s:.3g} s holds fewer than two output samples", source)
     contacts: list = []
     if spec.limiters:
         if physical is None:

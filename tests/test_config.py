@@ -83,6 +83,7 @@ BAD = [
     ("string for number", _mutated("gravity_mps2", "lots"), "gravity_mps2", "number"),
     ("bad backend", _mutated("simulation.backend", "siconos"), "simulation.backend", "analytic"),
     ("empty time span", _mutated("simulation.t_end_s", -1.0), "simulation.t_end_s", "greater than 0"),
+    ("span below one sample", _mutated("simulation.sample_rate_hz", 0.01), "simulation.sample_rate_hz", "two output"),
     ("negative physical mass", {"chain": {"links": [{"mass_kg": -1, "com_m": 0.1, "inertia_com_kgm2": 0.01,
                                                        "length_m": 0.2}]}}, "chain.links[0].mass_kg", "greater than 0"),
     ("both chain forms", _mutated("chain.links", []), "chain", "exactly one"),
