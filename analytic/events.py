@@ -83,7 +83,7 @@ from ._unrolled import rhs_into
 from .chain import Array
 from .dynamics import ChainModel
 from .integrate import (
-    _A, _B, _C, _D, _E3, _E5, _NS, IntegrationError, Trajectory, _eval_dense, _stage_sum, error_norm, start_step, start_step_trial, step_factor,
+    _A, _B, _C, _D, _E3, _E5, _NS, IntegrationError, Trajectory, _eval_dense, _stage_sum, dense_coefficients, error_norm, start_step, start_step_trial, step_factor,
 )
 from .limiters import Contact, LimiterError, pack
 
@@ -205,21 +205,10 @@ def _rk_step_c(t, y, h, Kst, ynew, ytmp, A, B, C, p, work, G, act, beta, lam):
 
 @nb.njit(cache=True, error_model="numpy")
 def _dense_c(t_old, h, y_old, y, Kst, F, ytmp, A, C, D, p, work, G, act, beta, lam):
-    n2 = y.size
     for s in range(_NS + 1, 16):
         _stage_sum(Kst, A[s], s, y_old, h, ytmp)
         _rhs_c(t_old + C[s] * h, ytmp, Kst[s], p, work, G, act, beta, lam)
-    for i in range(n2):
-        dy = y[i] - y_old[i]
-        F[0, i] = dy
-        F[1, i] = h * Kst[0, i] - dy
-        F[2, i] = 2.0 * dy - h * (Kst[_NS, i] + Kst[0, i])
-    for r in range(4):
-        for i in range(n2):
-            acc = 0.0
-            for j in range(16):
-                acc += D[r, j] * Kst[j, i]
-            F[3 + r, i] = h * acc
+    dense_coefficients(h, y_old, y, Kst, F, D)
 
 
 @nb.njit(cache=True, error_model="numpy")

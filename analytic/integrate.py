@@ -64,10 +64,16 @@ def _rk_step(t, y, h, Kst, ynew, ytmp, A, B, C, p, work):
 @nb.njit(cache=True, error_model="numpy")
 def _dense(t_old, h, y_old, y, Kst, F, ytmp, A, C, D, p, work):
     """Fill the extra stages and the 7 x n interpolation coefficients F of the last step."""
-    n2 = y.size
     for s in range(_NS + 1, 16):
         _stage_sum(Kst, A[s], s, y_old, h, ytmp)
         rhs_into(t_old + C[s] * h, ytmp, Kst[s], p, work)
+    dense_coefficients(h, y_old, y, Kst, F, D)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def dense_coefficients(h, y_old, y, Kst, F, D):
+    """The 7 x n interpolation coefficients F of a step from its 16 stages (Hairer's DOP853)."""
+    n2 = y.size
     for i in range(n2):
         dy = y[i] - y_old[i]
         F[0, i] = dy
