@@ -81,7 +81,7 @@ import numpy as np
 
 from ._unrolled import rhs_into
 from .chain import Array
-from .dynamics import ChainModel
+from .dynamics import ChainModel, base_size
 from .integrate import (
     _A, _B, _C, _D, _E3, _E5, _NS, IntegrationError, Trajectory, _eval_dense, _stage_sum, dense_coefficients, error_norm, start_step, start_step_trial, step_factor,
 )
@@ -530,6 +530,26 @@ class EventLog:
 
 
 @dataclass
+class EventRecord:
+    """The states around one event (``integrate_events(..., record=[...])``): what a
+    tangent-space (saltation) computation needs. kind 'start' (the initial settle),
+    'impact', 'unresolved' (an impact at a step start after an unresolvable short flight)
+    or 'detach'; trigger: the contact whose gap (or reaction) crossed zero; support: the
+    contacts that took a positive impulse; torque_nm: the piecewise-constant link-1 torque
+    of the forcing segment (0 for a sine forcing, which the packed vector carries)."""
+
+    t: float
+    kind: str
+    trigger: int
+    y_minus: Array
+    y_plus: Array
+    active_minus: tuple[int, ...]
+    active_plus: tuple[int, ...]
+    support: tuple[int, ...]
+    torque_nm: float
+
+
+@dataclass
 class EventSettings:
     """Tolerances of the event-driven integrator (units of the gaps: rad or m)."""
 
@@ -600,11 +620,13 @@ def integrate_events(
     atol: float = 1e-12,
     settings: EventSettings | None = None,
     max_steps: int = 10_000_000,
+    record: list[EventRecord] | None = None,
 ) -> tuple[Trajectory, EventLog]:
     """Integrate the chain with rigid limiters from x0 at t_eval[0]; sample at t_eval [s].
 
     Returns (Trajectory, EventLog). Raises LimiterError if x0 is inside an obstacle and
-    IntegrationError (``.partial`` attached) if the integration fails.
+    IntegrationError (``.partial`` attached) if the integration fails. ``record``: a list
+    that receives one ``EventRecord`` per event (states before and after, active sets).
     """
     s = settings or EventSettings()
     t_eval = np.ascontiguousarray(t_eval, dtype=float)
@@ -635,6 +657,7 @@ def integrate_events(
     n_events = 0
     same_t = 0
     first = True
+    i_tau = base_size(n) - 4  # the link-1 torque tau_const in the packed vector
     for a, b in zip(cuts[:-1], cuts[1:]):
         if b <= a:
             continue
@@ -642,8 +665,12 @@ def integrate_events(
         ch = _Chain(p, G)
         if first:
             S0 = [k for k in range(m) if abs(ch.gjd(k, y)[0]) <= s.close_tol and abs(ch.gjd(k, y)[1]) <= s.graze_v]
+            y_minus = y.copy()
             y, active = _settle(ch, a, y, [], S0, s, log)
             first = False
+            if record is not None:
+                record.append(EventRecord(float(a), "start", -1, y_minus, y.copy(), (), tuple(active), (),
+                                          float(p[i_tau])))
         t = float(a)
         while True:
             watch = np.array([k for k in range(m) if k not in active], dtype=np.int64)
@@ -671,11 +698,18 @@ def integrate_events(
             if same_t > 100:
                 raise IntegrationError(f"events do not advance at t = {t_ev:.12g} s (contact {idx}, kind {kind})")
             t = float(t_ev)
+            y_minus, act_minus, n_logged = y.copy(), tuple(active), len(log.events)
+            trigger = int(act[idx]) if kind == 2 else int(idx)
             if kind == 2:
-                y, active, h0 = _detach(ch, t, y, active, int(act[idx]), e, s, log)
+                y, active, h0 = _detach(ch, t, y, active, trigger, e, s, log)
             else:
-                y, active, h0 = _impact(ch, t, y, active, int(idx), e, s, log, unresolved=(kind == 3))
+                y, active, h0 = _impact(ch, t, y, active, trigger, e, s, log, unresolved=(kind == 3))
             h = min(h, h0) if h > 0 else h0
+            if record is not None:
+                support = tuple(sorted({ev.contact for ev in log.events[n_logged:]
+                                        if ev.kind == "impact" and ev.impulse > 0.0}))
+                record.append(EventRecord(t, {1: "impact", 2: "detach", 3: "unresolved"}[kind], trigger, y_minus,
+                                          y.copy(), act_minus, tuple(active), support, float(p[i_tau])))
     if t0 == tf:
         out[0] = x0
     return Trajectory(t_eval, out, nfev), log
@@ -831,5 +865,5 @@ def kinetic_energy_jump(model: ChainModel, psi: Array, v_minus: Array, v_plus: A
     return _kinetic(M, v_plus) - _kinetic(M, v_minus)
 
 
-__all__ = ["Event", "EventLog", "EventSettings", "contact_reactions", "impact_map", "integrate_events",
+__all__ = ["Event", "EventLog", "EventRecord", "EventSettings", "contact_reactions", "impact_map", "integrate_events",
            "kinetic_energy_jump", "solve_lcp"]

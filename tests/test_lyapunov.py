@@ -120,12 +120,6 @@ def test_kaplan_yorke():
     assert kaplan_yorke(np.array([-0.1, -1.0])) == 0.0
 
 
-def test_limiters_rejected():
-    cfg = load_config("fig3_periodic")
-    with pytest.raises(NotImplementedError):
-        lyapunov_spectrum(cfg.model, cfg.x0, periods=1, contacts=cfg.limiters)
-
-
 def test_sine_phase_column_against_finite_differences():
     """With a sine forcing the phase column is driven by f_t = d f / d t (no switches)."""
     model = pendulum(forcing=SineForcing(0.6, 2.0))

@@ -12,6 +12,8 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
+
 from mbs_pendulum.errors import MbsPendulumError
 
 
@@ -26,17 +28,17 @@ def cmd_lyapunov(args: argparse.Namespace) -> int:
 
     from .lyapunov import lyapunov_spectrum, plot_running
 
+    from analytic.integrate import IntegrationError
+
     cfg = load_config(args.config, _parse_set(args.set))
-    if cfg.limiters:
-        raise MbsPendulumError(f"{cfg.source}: limiters: Lyapunov spectra through impacts are not "
-                               "implemented yet (only the smooth chain)")
     if not hasattr(cfg.model.forcing, "period_s"):
         raise MbsPendulumError(f"{cfg.source}: forcing.type: a periodic forcing (square or sine) is needed")
     t = time.perf_counter()
     try:
         res = lyapunov_spectrum(cfg.model, cfg.x0, periods=args.periods, transient_periods=args.transient,
-                                h_max=args.h_max, phase=not args.no_phase)
-    except (ValueError, FloatingPointError) as exc:
+                                h_max=args.h_max, phase=not args.no_phase, contacts=cfg.limiters or None,
+                                rtol=cfg.rtol, atol=cfg.atol)
+    except (ValueError, FloatingPointError, IntegrationError) as exc:
         raise MbsPendulumError(f"{cfg.source}: {exc}") from None
     wall = time.perf_counter() - t
     files = []
@@ -54,6 +56,11 @@ def cmd_lyapunov(args: argparse.Namespace) -> int:
               f"(T = {res.period_s:.6g} s, after {res.transient_periods} transient) in {wall:.2f} s")
         print("  " + ", ".join(f"{v:.5g}" for v in res.exponents) + " [1/s]")
         print(f"  sum {res.exponents.sum():.6g}, mean divergence {res.mean_divergence:.6g} [1/s]")
+        if cfg.limiters:
+            print(f"  {res.impacts} impacts, {res.sticks} starts of permanent contact, {res.detachments} "
+                  f"detachments; mean log|det S| {res.mean_log_det_saltation:.6g} [1/s] over the "
+                  f"{res.impacts - res.singular_events} regular saltations, {res.singular_events} singular "
+                  f"({int(np.isneginf(res.exponents).sum())} exponents -inf)")
         for f in files:
             print(f"  wrote {f}")
     return 0

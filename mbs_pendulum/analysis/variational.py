@@ -1,0 +1,238 @@
+"""Variational equations of the forced chain, free or sliding on limiters (compiled RK4).
+
+The forced chain x' = f(t, x), x = (psi, psi_dot) in R^{2n}, is made autonomous with the
+forcing phase (time) as an extra coordinate; its perturbation (delta x, delta t) obeys
+
+    delta x' = J(t, x) delta x + f_t(t, x) delta t,     delta t' = 0,
+
+J = d f / d x and f_t = d f / d t. For the free chain both come from the closed form
+(``analytic.dynamics.chain_jacobian``). While contacts S are in permanent contact the
+field is the constrained one of ``analytic.events`` (eq. (1)-(2) there),
+
+    f_c(t, x) = f(t, x) + (0, M^-1 J_S^T lambda_S(t, x)),
+
+whose Jacobian is the analytic J of the free part plus the derivative of the reaction
+term by central differences (steps 1e-6 relative; truncation ~1e-12, round-off ~1e-10).
+On the constraint's tangent space the Baumgarte terms of lambda have zero derivative, so
+they do not bias the tangent dynamics; the normal directions are removed at the onset of
+the contact by the saltation matrix (``saltation``).
+
+A piecewise-constant forcing (square wave) jumps at the instants t_s. There the flow is
+continuous but f jumps from f- to f+; a phase-advanced trajectory crosses the switch
+delta t earlier and so runs delta t longer on f+, which gives the saltation matrix of a
+time-dependent discontinuity (Aizerman-Gantmakher)
+
+    delta x+ = delta x- + (f+ - f-) delta t,     delta t+ = delta t-,
+
+unipotent (det = 1, so it adds nothing to the sum of the exponents).
+
+The augmented system (x, Phi, integral of tr J) is integrated by a compiled classical RK4
+with a fixed step of at most h_max on each smooth segment.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from analytic.dynamics import ChainModel, base_size, chain_jacobian
+from analytic.events import _rhs_c
+
+#: relative central-difference step of the reaction term's Jacobian
+FD_STEP = 1e-6
+NO_CONTACTS = np.zeros((0, 0))
+NO_ACTIVE = np.zeros(0, dtype=np.int64)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _reaction_jacobian(t, x, p, work, G, act, beta, J, ft):
+    """Add d/dx and d/dt of the reaction term f_c - f (central differences) to J, ft."""
+    n2 = x.size
+    lam = np.zeros(act.size)
+    fc = np.empty(n2)
+    ff = np.empty(n2)
+    rp = np.empty(n2)
+    xp = x.copy()
+    for j in range(n2 + 1):
+        hj = FD_STEP * max(1.0, abs(x[j]) if j < n2 else abs(t))
+        for sgn in (1.0, -1.0):
+            tt = t
+            if j < n2:
+                xp[j] = x[j] + sgn * hj
+            else:
+                tt = t + sgn * hj
+            _rhs_c(tt, xp, fc, p, work, G, act, beta, lam)
+            _rhs_c(tt, xp, ff, p, work, G, NO_ACTIVE, beta, lam)
+            if sgn > 0.0:
+                for i in range(n2):
+                    rp[i] = fc[i] - ff[i]
+            else:
+                for i in range(n2):
+                    dr = (rp[i] - (fc[i] - ff[i])) / (2.0 * hj)
+                    if j < n2:
+                        J[i, j] += dr
+                    else:
+                        ft[i] += dr
+        if j < n2:
+            xp[j] = x[j]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _aug_deriv(t, x, Phi, p, work, dx, dPhi, n2, d, G, act, beta):
+    """dx = f(t, x) (constrained by the active set act); dPhi = A Phi with
+    A = [[J, f_t], [0, 0]]; returns tr J."""
+    lam = np.zeros(max(act.size, 1))
+    _rhs_c(t, x, dx, p, work, G, act, beta, lam)
+    J, ft = chain_jacobian(t, x, p)
+    if act.size > 0:
+        _reaction_jacobian(t, x, p, work, G, act, beta, J, ft)
+    for i in range(n2):
+        for k in range(d):
+            s = 0.0
+            for j in range(n2):
+                s += J[i, j] * Phi[j, k]
+            if d > n2:
+                s += ft[i] * Phi[n2, k]
+            dPhi[i, k] = s
+    for k in range(d):
+        for i in range(n2, d):
+            dPhi[i, k] = 0.0
+    tr = 0.0
+    for i in range(n2):
+        tr += J[i, i]
+    return tr
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _rk4_segment(a, b, nsteps, x, Phi, p, work, G, act, beta):
+    """Advance (x, Phi) from a to b in nsteps RK4 steps in place; return integral of tr J."""
+    n2 = x.size
+    d = Phi.shape[0]
+    h = (b - a) / nsteps
+    k1 = np.empty(n2); k2 = np.empty(n2); k3 = np.empty(n2); k4 = np.empty(n2)
+    P1 = np.empty((d, d)); P2 = np.empty((d, d)); P3 = np.empty((d, d)); P4 = np.empty((d, d))
+    xt = np.empty(n2)
+    Pt = np.empty((d, d))
+    integral = 0.0
+    for s in range(nsteps):
+        t = a + s * h
+        tr1 = _aug_deriv(t, x, Phi, p, work, k1, P1, n2, d, G, act, beta)
+        for i in range(n2):
+            xt[i] = x[i] + 0.5 * h * k1[i]
+        for i in range(d):
+            for k in range(d):
+                Pt[i, k] = Phi[i, k] + 0.5 * h * P1[i, k]
+        tr2 = _aug_deriv(t + 0.5 * h, xt, Pt, p, work, k2, P2, n2, d, G, act, beta)
+        for i in range(n2):
+            xt[i] = x[i] + 0.5 * h * k2[i]
+        for i in range(d):
+            for k in range(d):
+                Pt[i, k] = Phi[i, k] + 0.5 * h * P2[i, k]
+        tr3 = _aug_deriv(t + 0.5 * h, xt, Pt, p, work, k3, P3, n2, d, G, act, beta)
+        for i in range(n2):
+            xt[i] = x[i] + h * k3[i]
+        for i in range(d):
+            for k in range(d):
+                Pt[i, k] = Phi[i, k] + h * P3[i, k]
+        tr4 = _aug_deriv(t + h, xt, Pt, p, work, k4, P4, n2, d, G, act, beta)
+        for i in range(n2):
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        for i in range(d):
+            for k in range(d):
+                Phi[i, k] += h / 6.0 * (P1[i, k] + 2.0 * P2[i, k] + 2.0 * P3[i, k] + P4[i, k])
+        integral += h / 6.0 * (tr1 + 2.0 * tr2 + 2.0 * tr3 + tr4)
+    return integral
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _switch_saltation(t, x, Phi, p, work, i_tau, tau_old, tau_new, G, act, beta):
+    """Phi[:2n] += (f+ - f-) Phi[2n] at a forcing switch (f- with tau_old, f+ with tau_new)."""
+    n2 = x.size
+    d = Phi.shape[0]
+    fm = np.empty(n2)
+    fp = np.empty(n2)
+    lam = np.zeros(max(act.size, 1))
+    p[i_tau] = tau_old
+    _rhs_c(t, x, fm, p, work, G, act, beta, lam)
+    p[i_tau] = tau_new
+    _rhs_c(t, x, fp, p, work, G, act, beta, lam)
+    if d > n2:
+        for i in range(n2):
+            for k in range(d):
+                Phi[i, k] += (fp[i] - fm[i]) * Phi[n2, k]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def flow_variational(cuts, taus, h_max, x, Phi, p, i_tau, tau_prev, G, act, beta):
+    """Integrate (x, Phi) over the smooth segments [cuts_k, cuts_k+1] with link-1 torque
+    taus_k and the active contact set act, applying the switch saltation between segments
+    (and at cuts_0 if tau_prev is a number different from taus_0). In place; returns the
+    integral of tr J over the span."""
+    n = x.size // 2
+    work = np.empty(3 * n * n + 4 * n)
+    integral = 0.0
+    prev = tau_prev
+    for k in range(cuts.size - 1):
+        a = cuts[k]
+        b = cuts[k + 1]
+        if b <= a:
+            continue
+        if not np.isnan(prev) and prev != taus[k]:
+            _switch_saltation(a, x, Phi, p, work, i_tau, prev, taus[k], G, act, beta)
+        p[i_tau] = taus[k]
+        m = int(math.ceil((b - a) / h_max - 1e-9))
+        if m < 1:
+            m = 1
+        integral += _rk4_segment(a, b, m, x, Phi, p, work, G, act, beta)
+        prev = taus[k]
+    return integral
+
+
+def check_model(model: ChainModel) -> None:
+    """The base model with a periodic forcing (what the variational equations cover)."""
+    if model.effects.active or model.n_state != 2 * model.n_links:
+        raise ValueError("Lyapunov spectra need the base model: optional effects (Stribeck, load friction, "
+                         "stiffness, air drag, motor lag) are not in the analytic Jacobian")
+    if not hasattr(model.forcing, "period_s"):
+        raise ValueError("Lyapunov spectra need a periodic forcing (square or sine)")
+
+
+def torque_index(n_links: int) -> int:
+    """Index of the link-1 torque tau_const in the packed parameter vector."""
+    return base_size(n_links) - 4
+
+
+def forcing_cuts(model: ChainModel, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:
+    """[a, switches in (a, b), b] and the piecewise-constant torque on each piece."""
+    cuts = np.concatenate([[a], model.forcing.switch_times(a, b), [b]])
+    taus = np.array([model.forcing.segment_value(u, v) for u, v in zip(cuts[:-1], cuts[1:])])
+    return cuts, taus
+
+
+class Propagator:
+    """Steps (x, Phi) of the free chain through forcing periods with the switch saltation
+    carried across period boundaries. ``phase``: include the forcing-phase direction
+    (d = 2n + 1)."""
+
+    def __init__(self, model: ChainModel, t0: float = 0.0, h_max: float = 0.003, phase: bool = True):
+        check_model(model)
+        self.model = model
+        self.period = float(model.forcing.period_s)
+        self.h_max = float(h_max)
+        self.p = model.packed(0.0)
+        self.i_tau = torque_index(model.n_links)
+        self.t = float(t0)
+        self.tau_prev = math.nan
+        self.d = 2 * model.n_links + (1 if phase else 0)
+
+    def advance(self, x: np.ndarray, Phi: np.ndarray, span: float | None = None) -> float:
+        """Advance x, Phi in place by ``span`` (default one period); return integral of tr J."""
+        b = self.t + (self.period if span is None else span)
+        cuts, taus = forcing_cuts(self.model, self.t, b)
+        integral = flow_variational(cuts, taus, self.h_max, x, Phi, self.p, self.i_tau, self.tau_prev,
+                                    NO_CONTACTS, NO_ACTIVE, 0.0)
+        self.tau_prev = float(taus[-1])
+        self.t = b
+        return float(integral)

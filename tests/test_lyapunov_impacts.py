@@ -1,0 +1,161 @@
+"""Lyapunov spectra, monodromy and saltation matrices through impacts and permanent contact."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from analytic.events import integrate_events
+from analytic.limiters import angle_stop, pack
+from mbs_pendulum.analysis.benettin import rank_loss
+from mbs_pendulum.analysis.bouncing_ball import BouncingBall
+from mbs_pendulum.analysis.hybrid import hybrid_monodromy
+from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum
+from mbs_pendulum.analysis.saltation import event_saltation
+from mbs_pendulum.limiter_spec import load_limited_config
+from tests.conftest import c1_model
+
+
+# ---------------------------------------------------------------------------- textbook
+
+
+def _stable_orbit(ball: BouncingBall) -> dict:
+    return next(o for o in ball.period_one_orbits() if o["stable"])
+
+
+def test_bouncing_ball_period_one_orbit_real_multipliers():
+    """Exact bouncing ball, stable period-1 orbit with two real multipliers (-0.30, -0.83):
+    the exponents log|mu| / T by the saltation/QR machinery, the phase exponent exactly 0,
+    the sum 2 log(e) / T (det S = e^2 per impact). Finite-time error ~0.8 / N impacts."""
+    ball = BouncingBall(0.37, 2 * math.pi, 0.5)
+    orbit = _stable_orbit(ball)
+    assert np.all(np.isreal(orbit["multipliers"]))
+    lam = ball.lyapunov_spectrum(orbit["t_star"] + 1e-3, 1.01 * orbit["v_plus"], impacts=2000, transient=200)
+    assert lam[0] == 0.0
+    np.testing.assert_allclose(lam[1:], orbit["exponents"][:2], atol=1e-3)
+    assert abs(lam[1] - lam[2]) > 0.9  # two distinct exponents, not a complex pair
+    assert lam.sum() == pytest.approx(2 * math.log(0.5) / ball.period_s, rel=1e-9)
+
+
+def test_bouncing_ball_complex_pair_and_unstable_branch():
+    ball = BouncingBall(0.3, 2 * math.pi, 0.5)
+    orbit = _stable_orbit(ball)
+    assert np.iscomplexobj(orbit["multipliers"]) and abs(orbit["multipliers"][0].imag) > 0.1
+    lam = ball.lyapunov_spectrum(orbit["t_star"], 0.99 * orbit["v_plus"], impacts=2000, transient=200)
+    np.testing.assert_allclose(lam[1:], math.log(0.5) / ball.period_s, atol=2e-3)
+    unstable = [o for o in ball.period_one_orbits() if not o["stable"]]
+    assert unstable and unstable[0]["exponents"][0] > 0.5
+
+
+# ---------------------------------------------------------------------------- chain
+
+
+def _impacting_c1(e: float = 0.8):
+    """C1 at 0.5 Hz with a stop on link 1 at 0.2 rad: repeated impacts, no sticking."""
+    return c1_model(0.5), [angle_stop(3, "max", 0.2, e, link=1, name="stop")]
+
+
+def test_saltation_determinant_is_e_squared():
+    model, contacts = _impacting_c1(0.6)
+    T = model.forcing.period_s
+    recs = []
+    integrate_events(model, contacts, np.zeros(6), np.array([0.0, 10 * T]), record=recs)
+    impacts = [r for r in recs if r.kind == "impact"]
+    assert len(impacts) >= 5
+    p, G = model.packed(0.0), pack(contacts, 3)
+    for r in impacts:
+        S = event_saltation(p, G, np.array([0.6]), r)
+        assert np.linalg.det(S) == pytest.approx(0.36, rel=1e-6)
+        assert rank_loss(S) == 0
+
+
+def test_plastic_impacts_and_contact_onsets_lose_one_and_two_directions():
+    for name, loss in (("fig3_quasiperiodic", 1), ("fig3_periodic", 2)):
+        cfg, contacts, _ = load_limited_config(name)
+        T = cfg.model.forcing.period_s
+        recs = []
+        integrate_events(cfg.model, contacts, cfg.x0, np.array([0.0, 70 * T]), record=recs)
+        p, G = cfg.model.packed(0.0), pack(contacts, 3)
+        losses = {rank_loss(event_saltation(p, G, np.array([0.0]), r)) for r in recs
+                  if r.kind == "impact" and r.t > 50 * T}  # on the attractor
+        assert max(losses) == loss, name
+
+
+def test_sum_rule_through_impacts():
+    """sum lambda = <tr J> + (1/t) sum log det S, and log det S = 2 log e per impact."""
+    model, contacts = _impacting_c1(0.8)
+    r = lyapunov_spectrum(model, np.zeros(6), periods=20, transient_periods=10, contacts=contacts)
+    span = 20 * model.forcing.period_s
+    assert r.impacts > 20 and r.sticks == 0
+    assert r.mean_log_det_saltation == pytest.approx(r.impacts * 2 * math.log(0.8) / span, rel=1e-9)
+    assert r.exponents.sum() == pytest.approx(r.mean_divergence + r.mean_log_det_saltation, rel=1e-5)
+    assert np.min(np.abs(r.exponents)) == 0.0  # the phase direction
+
+
+def _free_state_on_attractor(cfg, contacts, periods: int = 60):
+    """A state on the attractor where the contact is open (start of a monodromy)."""
+    T = cfg.model.forcing.period_s
+    t = np.linspace(0.0, (periods + 1) * T, (periods + 1) * 100 + 1)
+    tr, _ = integrate_events(cfg.model, contacts, cfg.x0, t)
+    gaps = np.array([min(c.gap(y[:3]) for c in contacts) for y in tr.x])
+    i = periods * 100 + int(np.argmax(gaps[periods * 100:]))
+    return float(t[i]), tr.x[i]
+
+
+@pytest.mark.parametrize("case", ["fig3_periodic", "impacting_c1"])
+def test_monodromy_through_impacts_matches_finite_differences(case):
+    """The saltation-built monodromy against central differences of the event-driven
+    stroboscopic map (independent: no tangent equations, no saltation matrices)."""
+    if case == "impacting_c1":
+        model, contacts = _impacting_c1(0.8)
+
+        class _C:  # the helper's view of a config
+            pass
+
+        cfg = _C()
+        cfg.model, cfg.x0 = model, np.zeros(6)
+    else:
+        cfg, contacts, _ = load_limited_config(case)
+        model = cfg.model
+    t0, x = _free_state_on_attractor(cfg, contacts)
+    T = model.forcing.period_s
+    _, M = hybrid_monodromy(model, contacts, x, t0, 1, h_max=0.001)
+
+    def P(y):
+        return integrate_events(model, contacts, y, np.array([t0, t0 + T]), 1e-12, 1e-14)[0].x[-1]
+
+    d = 1e-5  # below ~1e-6 the event-location and tolerance noise of P dominates
+    Mfd = np.column_stack([(P(x + d * np.eye(6)[j]) - P(x - d * np.eye(6)[j])) / (2 * d) for j in range(6)])
+    assert np.abs(M - Mfd).max() <= 2e-5 * max(1.0, np.abs(M).max())
+
+
+def test_fig3_spectra_signatures():
+    """Periodic: 0 (phase) and negatives, two -inf (sliding); chaotic: one positive, two
+    -inf; quasi-periodic (plastic impacts, no sliding): a second near-zero exponent, one -inf."""
+    out = {}
+    for name, periods in (("fig3_periodic", 30), ("fig3_chaotic", 100), ("fig3_quasiperiodic", 200)):
+        cfg, contacts, _ = load_limited_config(name)
+        r = lyapunov_spectrum(cfg.model, cfg.x0, periods=periods, transient_periods=50, contacts=contacts)
+        assert r.exponents.size == 7
+        out[name] = r.exponents
+    per, cha, qp = out["fig3_periodic"], out["fig3_chaotic"], out["fig3_quasiperiodic"]
+    assert per[0] == 0.0 and np.all(per[1:5] < -0.1) and np.all(np.isneginf(per[5:]))
+    assert cha[0] > 0.2 and cha[1] == 0.0 and cha[2] < -0.1 and np.all(np.isneginf(cha[5:]))
+    assert abs(qp[0]) < 0.02 and qp[1] == 0.0 and qp[2] < -0.03 and np.isneginf(qp[6]) and np.isfinite(qp[5])
+
+
+def test_periodic_orbit_lyapunov_sum_matches_floquet():
+    """On the period-1 sliding orbit the finite exponents sum to the sum of log|mu| / T of
+    the non-zero Floquet multipliers of the monodromy through the impacts."""
+    cfg, contacts, _ = load_limited_config("fig3_periodic")
+    T = cfg.model.forcing.period_s
+    t0, x = _free_state_on_attractor(cfg, contacts)
+    _, M = hybrid_monodromy(cfg.model, contacts, x, t0, 1, h_max=0.002)
+    mu = np.linalg.eigvals(M)
+    live = mu[np.abs(mu) > 1e-8]
+    assert live.size == 4  # two multipliers are 0: the -inf pair
+    r = lyapunov_spectrum(cfg.model, cfg.x0, periods=60, transient_periods=60, contacts=contacts)
+    finite = r.exponents[np.isfinite(r.exponents)]
+    assert finite.sum() == pytest.approx(float(np.sum(np.log(np.abs(live)))) / T, rel=1e-2)
