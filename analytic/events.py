@@ -563,6 +563,9 @@ class EventSettings:
     max_events: int = 1_000_000
     xtol_s: float = EVENT_XTOL_S
     restart_step_s: float = 1e-7  # first step after an unresolved crossing
+    #: an initial state up to this far inside an obstacle is accepted (projected onto it when
+    #: in contact): the drift of a sample taken while sliding; deeper starts are an error
+    start_tol: float = 1e-6
 
 
 class _Chain:
@@ -645,7 +648,7 @@ def integrate_events(
     log = EventLog([], [c.name for c in contacts])
     for k, c in enumerate(contacts):
         g = c.gap(x0[:n])
-        if g < -s.close_tol:
+        if g < -max(s.close_tol, s.start_tol):
             raise LimiterError(f"{c.name}: the initial state is inside the obstacle (gap {g:.4g})")
     out = np.full((t_eval.size, x0.size), np.nan)
     cuts = np.concatenate([[t0], model.forcing.switch_times(t0, tf), [tf]])
@@ -664,7 +667,7 @@ def integrate_events(
         p = model.packed(model.forcing.segment_value(a, b))
         ch = _Chain(p, G)
         if first:
-            S0 = [k for k in range(m) if abs(ch.gjd(k, y)[0]) <= s.close_tol and abs(ch.gjd(k, y)[1]) <= s.graze_v]
+            S0 = [k for k in range(m) if ch.gjd(k, y)[0] <= s.close_tol and abs(ch.gjd(k, y)[1]) <= s.graze_v]
             y_minus = y.copy()
             y, active = _settle(ch, a, y, [], S0, s, log)
             first = False

@@ -19,7 +19,11 @@ JSONL record: {"branch", "direction", "index", "param", "value", "samples": [[x_
 ...], "x_final": [...], "seconds", "failed": null | message}; with limiters (event-driven
 integration by ``analytic.events.integrate_events``) also the counts of "impacts",
 "grazing" impacts (|v_n| below the log's grazing threshold) and "sticks" (starts of
-permanent contact) in the sampled window, so grazing along a sweep is visible. A failed
+permanent contact) in the sampled window, so grazing along a sweep is visible; and the
+fields of ``sweep_events.step_summary`` ("period", "impacts_per_period", "min_impact_speed",
+with ``floquet`` the periodic orbit refined by shooting, "orbit", its period (a slowly
+converging period-q orbit can sample like period 2q) and "multipliers" as [re, im] pairs), from which ``sweep`` locates period
+doublings, folds, grazing and Neimark-Sacker points (OUT/bifurcations.json). A failed
 step (integration error, or a continued state the event integrator rejects) is recorded
 with "failed" and the next step restarts from the config's initial state.
 """
@@ -37,6 +41,7 @@ from typing import Any
 import numpy as np
 
 SWEEP_META = "sweep.json"
+BIFURCATIONS = "bifurcations.json"
 
 
 @dataclass(frozen=True)
@@ -69,9 +74,13 @@ def read_records(path: Path) -> list[dict]:
 
 
 def run_branch(doc: dict, base: str | None, source: str | None, param: str, branch: Branch, out_dir: str,
-               transient_periods: int = 20, samples: int = 10, rtol: float = 1e-8, atol: float = 1e-10) -> str:
+               transient_periods: int = 20, samples: int = 10, rtol: float = 1e-8, atol: float = 1e-10,
+               floquet: bool = False) -> str:
     """Run (or resume) one branch, appending to out_dir/<name>.jsonl; returns the path."""
     from analytic.integrate import IntegrationError, integrate
+
+    from .poincare import refine_periodic_orbit
+    from .sweep_events import step_summary
 
     path = Path(out_dir) / f"{branch.name}.jsonl"
     done = read_records(path)
@@ -94,11 +103,12 @@ def run_branch(doc: dict, base: str | None, source: str | None, param: str, bran
             rec: dict[str, Any] = {"branch": branch.name, "direction": branch.direction, "index": i,
                                    "param": param, "value": float(v), "failed": None}
             try:
+                log = None
+                t_meas = grid[transient_periods]
                 if cfg.limiters:
                     from analytic.events import integrate_events
 
                     tr, log = integrate_events(cfg.model, cfg.limiters, x, grid, rtol, atol)
-                    t_meas = grid[transient_periods]
                     ev = [e for e in log.events if e.t >= t_meas]
                     rec["impacts"] = sum(e.kind == "impact" for e in ev)
                     rec["grazing"] = sum(e.kind == "impact" and bool(e.grazing) for e in ev)
@@ -108,6 +118,13 @@ def run_branch(doc: dict, base: str | None, source: str | None, param: str, bran
                 S = tr.x[transient_periods + 1:]
                 x = tr.x[-1].copy()
                 rec["samples"] = S.tolist()
+                rec.update(step_summary(S, log, t_meas, samples))
+                if floquet and rec["period"]:
+                    orbit = refine_periodic_orbit(cfg.model, x, rec["period"], 0.0, cfg.limiters or None)
+                    if orbit is not None:
+                        rec["period"] = orbit.k
+                        rec["orbit"] = orbit.x.tolist()
+                        rec["multipliers"] = [[float(m.real), float(m.imag)] for m in orbit.multipliers]
             except (IntegrationError, ValueError) as exc:
                 rec["samples"] = []
                 rec["failed"] = str(exc)
@@ -132,10 +149,13 @@ def _executor(workers: int | None, scheduler: str | None):
 def sweep(config: str | dict, param: str, start: float, stop: float, steps: int, out_dir: str | Path,
           both_directions: bool = True, workers: int | None = None, scheduler: str | None = None,
           transient_periods: int = 20, samples: int = 10, initial_states: list | None = None,
-          overrides: dict | None = None, rtol: float = 1e-8, atol: float = 1e-10) -> dict[str, list[dict]]:
+          overrides: dict | None = None, rtol: float = 1e-8, atol: float = 1e-10,
+          floquet: bool = False) -> dict[str, list[dict]]:
     """Sweep ``param`` over linspace(start, stop, steps) upward (and downward), each branch
     (direction x initial state) one task; returns {branch name: records}. Resumes from
-    out_dir if it holds a sweep with the same settings (else raises ValueError)."""
+    out_dir if it holds a sweep with the same settings (else raises ValueError).
+    ``floquet``: also the Floquet multipliers of every periodic step (``sweep_events``);
+    the bifurcations found along the branches are written to out_dir/bifurcations.json."""
     from mbs_pendulum.config import apply_overrides, load_yaml
 
     if isinstance(config, dict):
@@ -159,6 +179,7 @@ def sweep(config: str | dict, param: str, start: float, stop: float, steps: int,
     out.mkdir(parents=True, exist_ok=True)
     meta = {"param": param, "values": values.tolist(), "both_directions": both_directions,
             "transient_periods": transient_periods, "samples": samples, "rtol": rtol, "atol": atol,
+            "floquet": floquet,
             "branches": [b.name for b in branches], "initial_states": [None if x is None else list(map(float, x))
                                                                      for x in starts], "source": source}
     mpath = out / SWEEP_META
@@ -168,7 +189,8 @@ def sweep(config: str | dict, param: str, start: float, stop: float, steps: int,
             raise ValueError(f"{out} holds a different sweep ({mpath}); use another --out folder")
     else:
         mpath.write_text(json.dumps(meta, indent=1))
-    args = [(doc, base, source, param, b, str(out), transient_periods, samples, rtol, atol) for b in branches]
+    args = [(doc, base, source, param, b, str(out), transient_periods, samples, rtol, atol, floquet)
+            for b in branches]
     if (workers == 1 and not scheduler) or len(branches) == 1 and not scheduler:
         for a in args:
             run_branch(*a)
@@ -187,7 +209,12 @@ def sweep(config: str | dict, param: str, start: float, stop: float, steps: int,
                 ex.close()
             else:
                 ex.shutdown()
-    return {b.name: read_records(out / f"{b.name}.jsonl") for b in branches}
+    results = {b.name: read_records(out / f"{b.name}.jsonl") for b in branches}
+    from .sweep_events import detect_along_branch
+
+    found = [ev for name in results for ev in detect_along_branch(results[name])]
+    (out / BIFURCATIONS).write_text(json.dumps(found, indent=1))
+    return results
 
 
 def hysteresis(records_up: list[dict], records_down: list[dict], coord: int = 0, tol: float = 1e-3) -> list[float]:

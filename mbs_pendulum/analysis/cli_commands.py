@@ -88,7 +88,7 @@ def cmd_bifurcation(args: argparse.Namespace) -> int:
     try:
         res = sweep(args.config, args.param, a, b, args.steps, args.out, both_directions=args.both_directions,
                     workers=args.workers, scheduler=args.scheduler, transient_periods=args.transient,
-                    samples=args.samples, overrides=_parse_set(args.set))
+                    samples=args.samples, overrides=_parse_set(args.set), floquet=args.floquet)
     except (ValueError, NotImplementedError, RuntimeError) as exc:
         raise MbsPendulumError(str(exc)) from None
     wall = time.perf_counter() - t
@@ -101,8 +101,13 @@ def cmd_bifurcation(args: argparse.Namespace) -> int:
         h = hysteresis(res["up"], res["down"])
         print(f"  hysteresis (up and down on different attractors) at {len(h)} values"
               + (f": {min(h):.6g} .. {max(h):.6g}" if h else ""))
+    found = json.loads((out / "bifurcations.json").read_text())
+    for ev in found:
+        print(f"  {ev['branch']}: {ev['kind']} between {ev['between'][0]:.6g} and {ev['between'][1]:.6g}"
+              f" ({ev['detail']})")
     for name in res:
         print(f"  wrote {out / (name + '.jsonl')}")
+    print(f"  wrote {out / 'bifurcations.json'}")
     print(f"  wrote {png}")
     return 0
 
@@ -120,6 +125,8 @@ def add_bifurcation_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--transient", type=int, default=20, help="periods before sampling at each value")
     p.add_argument("--samples", type=int, default=10, help="stroboscopic samples at each value")
     p.add_argument("--out", required=True, help="output folder (JSONL per branch; resumes if present)")
+    p.add_argument("--floquet", action="store_true",
+                   help="Floquet multipliers of each periodic step (locates period doubling / fold / Neimark-Sacker)")
     p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     p.set_defaults(func=cmd_bifurcation)
     return p
