@@ -159,3 +159,41 @@ def test_periodic_orbit_lyapunov_sum_matches_floquet():
     r = lyapunov_spectrum(cfg.model, cfg.x0, periods=60, transient_periods=60, contacts=contacts)
     finite = r.exponents[np.isfinite(r.exponents)]
     assert finite.sum() == pytest.approx(float(np.sum(np.log(np.abs(live)))) / T, rel=1e-2)
+
+
+def test_phase_column_through_impacts_and_switches():
+    """The forcing-phase column of the tangent map over one period with impacts and
+    square-wave switches, against central differences of the phase-shifted forcing."""
+    from analytic.dynamics import ChainModel
+    from analytic.forcing import SquareWave
+    from mbs_pendulum.analysis.hybrid import propagate
+
+    cfg, contacts, _ = load_limited_config("c1_stop")
+    model = cfg.model
+    T = model.forcing.period_s
+    t0, x = _free_state_on_attractor(cfg, contacts, 30)
+    Phi = np.eye(7)
+    span = propagate(model, contacts, x, t0, 1, Phi, h_max=0.0005)
+    assert span.impacts >= 1
+    f = model.forcing
+
+    def end(shift):
+        m = ChainModel(model.lumped, model.resistance,
+                       SquareWave(f.amplitude_nm, f.omega_rad_s, f.phase_rad + f.omega_rad_s * shift, f.duty))
+        return integrate_events(m, contacts, x, np.array([t0, t0 + T]), 1e-12, 1e-14)[0].x[-1]
+
+    dt = 1e-6
+    col = (end(dt) - end(-dt)) / (2 * dt)
+    np.testing.assert_allclose(Phi[:6, 6], col, atol=1e-5 * np.abs(col).max())
+    np.testing.assert_array_equal(Phi[6], [0, 0, 0, 0, 0, 0, 1])
+
+
+def test_cli_lyapunov_with_limiters(capsys):
+    import json
+
+    from mbs_pendulum.cli import main
+
+    assert main(["lyapunov", "fig3_periodic", "--periods", "5", "--transient", "20", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["exponents"]) == 7 and out["exponents"][-2:] == ["-inf", "-inf"]
+    assert out["periods"] == 5 and out["events"]["singular_saltations"] >= 5

@@ -40,7 +40,9 @@ class LyapunovResult:
     """exponents [1/s] (descending, -inf last), the running estimates (periods, d) after each
     period, the time average of the divergence tr J [1/s], and the setup. With limiters also
     the average log |det S| of the regular saltation matrices [1/s] and the event counts
-    in the averaged window."""
+    in the averaged window. While sliding, tr J is that of the Baumgarte-stabilised
+    constrained field (its normal block adds about -2 beta), so the sum rule
+    sum = mean_divergence + mean_log_det_saltation holds for impacts without sliding."""
 
     exponents: np.ndarray
     running: np.ndarray

@@ -11,8 +11,9 @@ field is the constrained one of ``analytic.events`` (eq. (1)-(2) there),
 
     f_c(t, x) = f(t, x) + (0, M^-1 J_S^T lambda_S(t, x)),
 
-whose Jacobian is the analytic J of the free part plus the derivative of the reaction
-term by central differences (steps 1e-6 relative; truncation ~1e-12, round-off ~1e-10).
+whose Jacobian is taken by central differences of the compiled f_c (steps 1e-6 relative;
+truncation ~1e-12, round-off ~1e-10: the reaction term has no closed-form derivative
+here, and differencing f_c as a whole costs half of differencing the reaction alone).
 On the constraint's tangent space the Baumgarte terms of lambda have zero derivative, so
 they do not bias the tangent dynamics; the normal directions are removed at the onset of
 the contact by the saltation matrix (``saltation``).
@@ -47,36 +48,28 @@ NO_ACTIVE = np.zeros(0, dtype=np.int64)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _reaction_jacobian(t, x, p, work, G, act, beta, J, ft):
-    """Add d/dx and d/dt of the reaction term f_c - f (central differences) to J, ft."""
+def _constrained_jacobian(t, x, p, work, G, act, beta, J, ft):
+    """J, ft <- d f_c / d x, d f_c / d t of the constrained field (central differences)."""
     n2 = x.size
     lam = np.zeros(act.size)
-    fc = np.empty(n2)
-    ff = np.empty(n2)
-    rp = np.empty(n2)
+    fp = np.empty(n2)
+    fm = np.empty(n2)
     xp = x.copy()
     for j in range(n2 + 1):
         hj = FD_STEP * max(1.0, abs(x[j]) if j < n2 else abs(t))
-        for sgn in (1.0, -1.0):
-            tt = t
-            if j < n2:
-                xp[j] = x[j] + sgn * hj
-            else:
-                tt = t + sgn * hj
-            _rhs_c(tt, xp, fc, p, work, G, act, beta, lam)
-            _rhs_c(tt, xp, ff, p, work, G, NO_ACTIVE, beta, lam)
-            if sgn > 0.0:
-                for i in range(n2):
-                    rp[i] = fc[i] - ff[i]
-            else:
-                for i in range(n2):
-                    dr = (rp[i] - (fc[i] - ff[i])) / (2.0 * hj)
-                    if j < n2:
-                        J[i, j] += dr
-                    else:
-                        ft[i] += dr
         if j < n2:
+            xp[j] = x[j] + hj
+            _rhs_c(t, xp, fp, p, work, G, act, beta, lam)
+            xp[j] = x[j] - hj
+            _rhs_c(t, xp, fm, p, work, G, act, beta, lam)
             xp[j] = x[j]
+            for i in range(n2):
+                J[i, j] = (fp[i] - fm[i]) / (2.0 * hj)
+        else:
+            _rhs_c(t + hj, xp, fp, p, work, G, act, beta, lam)
+            _rhs_c(t - hj, xp, fm, p, work, G, act, beta, lam)
+            for i in range(n2):
+                ft[i] = (fp[i] - fm[i]) / (2.0 * hj)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -85,9 +78,12 @@ def _aug_deriv(t, x, Phi, p, work, dx, dPhi, n2, d, G, act, beta):
     A = [[J, f_t], [0, 0]]; returns tr J."""
     lam = np.zeros(max(act.size, 1))
     _rhs_c(t, x, dx, p, work, G, act, beta, lam)
-    J, ft = chain_jacobian(t, x, p)
     if act.size > 0:
-        _reaction_jacobian(t, x, p, work, G, act, beta, J, ft)
+        J = np.empty((n2, n2))
+        ft = np.empty(n2)
+        _constrained_jacobian(t, x, p, work, G, act, beta, J, ft)
+    else:
+        J, ft = chain_jacobian(t, x, p)
     for i in range(n2):
         for k in range(d):
             s = 0.0
