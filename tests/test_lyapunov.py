@@ -145,3 +145,24 @@ def test_json_minus_infinity():
     r = LyapunovResult(np.array([0.0, -0.5, -np.inf]), np.zeros((1, 3)), np.ones(1), -1.0, 1, 0, 1.0, 0.003, True)
     out = r.to_json()
     assert out["exponents"] == [0.0, -0.5, "-inf"] and out["sum"] == "-inf"
+
+
+def test_whirling_pendulum_steps_follow_the_rotation():
+    """A pendulum whirling at 40 rad/s turns 0.12 rad in one 3 ms step; the RK4 steps are cut
+    to <= 0.02 rad of rotation, so the one-period monodromy still matches finite differences
+    of the DOP853 flow to ~1e-8."""
+    model = pendulum(c=0.001, forcing=SineForcing(0.01, 2.0))
+    T = model.forcing.period_s
+    x0 = np.array([0.0, 40.0])
+    prop = Propagator(model, 0.0, h_max=0.003, phase=False)
+    x = x0.copy()
+    Phi = np.eye(2)
+    prop.advance(x, Phi)
+
+    def end(y):
+        return integrate(model, y, np.array([0.0, T]), 1e-13, 1e-15).x[-1]
+
+    h = 1e-6
+    fd = np.column_stack([(end(x0 + h * e) - end(x0 - h * e)) / (2 * h) for e in np.eye(2)])
+    assert np.abs(Phi - fd).max() <= 1e-6 * np.abs(fd).max()
+    assert np.abs(x - end(x0)).max() < 1e-8

@@ -91,7 +91,7 @@ def test_sum_rule_through_impacts():
     assert r.impacts > 20 and r.sticks == 0
     assert r.mean_log_det_saltation == pytest.approx(r.impacts * 2 * math.log(0.8) / span, rel=1e-9)
     assert r.exponents.sum() == pytest.approx(r.mean_divergence + r.mean_log_det_saltation, rel=1e-5)
-    assert np.min(np.abs(r.exponents)) == 0.0  # the phase direction
+    assert np.min(np.abs(r.exponents)) < 1e-12  # the phase direction
 
 
 def _free_state_on_attractor(cfg, contacts, periods: int = 60):
@@ -141,9 +141,10 @@ def test_fig3_spectra_signatures():
         assert r.exponents.size == 7
         out[name] = r.exponents
     per, cha, qp = out["fig3_periodic"], out["fig3_chaotic"], out["fig3_quasiperiodic"]
-    assert per[0] == 0.0 and np.all(per[1:5] < -0.1) and np.all(np.isneginf(per[5:]))
-    assert cha[0] > 0.2 and cha[1] == 0.0 and cha[2] < -0.1 and np.all(np.isneginf(cha[5:]))
-    assert abs(qp[0]) < 0.02 and qp[1] == 0.0 and qp[2] < -0.03 and np.isneginf(qp[6]) and np.isfinite(qp[5])
+    zero = 1e-12  # the phase exponent: round-off only
+    assert abs(per[0]) < zero and np.all(per[1:5] < -0.1) and np.all(np.isneginf(per[5:]))
+    assert cha[0] > 0.2 and abs(cha[1]) < zero and cha[2] < -0.1 and np.all(np.isneginf(cha[5:]))
+    assert abs(qp[0]) < 0.02 and abs(qp[1]) < zero and qp[2] < -0.03 and np.isneginf(qp[6]) and np.isfinite(qp[5])
 
 
 def test_periodic_orbit_lyapunov_sum_matches_floquet():
@@ -197,3 +198,27 @@ def test_cli_lyapunov_with_limiters(capsys):
     out = json.loads(capsys.readouterr().out)
     assert len(out["exponents"]) == 7 and out["exponents"][-2:] == ["-inf", "-inf"]
     assert out["periods"] == 5 and out["events"]["singular_saltations"] >= 5
+
+
+def test_window_starting_on_a_sliding_contact():
+    """The chain rests on the barrier for good (q = 1.5 N m, 0.5 Hz): the span starts in
+    permanent contact, so the off-manifold directions are removed at once (two -inf, no
+    Baumgarte rates near -10 1/s among the finite ones) and the finite exponents sum to the
+    sum of log|mu| / T of the non-zero multipliers of the projected monodromy."""
+    from analytic import ChainModel, SineForcing
+    from analytic.limiters import point_line
+
+    cfg, _, _ = load_limited_config("fig3_periodic")
+    bar = point_line(cfg.physical.length_m, 3, 0.2, [0, 1], -0.57, 0.0, "barrier")
+    model = ChainModel(cfg.model.lumped, cfg.model.resistance, SineForcing(1.5, 2 * np.pi * 0.5))
+    T = model.forcing.period_s
+    r = lyapunov_spectrum(model, cfg.x0, periods=40, transient_periods=100, contacts=[bar])
+    assert r.impacts == 0 and np.sum(np.isneginf(r.exponents)) == 2
+    finite = r.exponents[np.isfinite(r.exponents)]
+    assert finite.size == 5 and finite.min() > -2.0 and np.min(np.abs(finite)) < 1e-12
+    x = integrate_events(model, [bar], cfg.x0, np.array([0.0, 100 * T]))[0].x[-1]
+    _, M = hybrid_monodromy(model, [bar], x, 100 * T, 1)
+    mu = np.linalg.eigvals(M)
+    live = mu[np.abs(mu) > 1e-8]
+    assert live.size == 4
+    assert finite.sum() == pytest.approx(float(np.sum(np.log(np.abs(live)))) / T, rel=2e-2)

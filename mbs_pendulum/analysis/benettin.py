@@ -10,8 +10,11 @@ lost rank r for good, and r exponents are -inf. ``collapse(Phi, r)`` re-orthonor
 right after such a map and marks the r columns with the smallest |R_kk| / |Phi_k| (the ones
 whose images fell into the span of the earlier columns; ~1e-16 for an exact collapse) as
 lost; later collapses of already lost columns do not add to the count. Lost columns keep
-being carried (Gram-Schmidt replaces them by directions orthogonal to the live ones) but
-their growth is not summed.
+being carried but are moved behind the live ones in every later QR (Gram-Schmidt order),
+so they never enter the orthogonalisation of a live column, and their growth is not
+summed. (A lost column ahead of live ones would project the live growth onto its own,
+non-invariant direction: at rest on an obstacle the first collapse hits a position column
+in the middle of the basis.)
 """
 
 from __future__ import annotations
@@ -24,38 +27,60 @@ import numpy as np
 class QRAccumulator:
     """Sums of log |R_kk| over re-orthonormalisations, with lost (-inf) columns."""
 
-    def __init__(self, d: int):
+    def __init__(self, d: int, keep_last: int = 0):
         self.d = int(d)
+        #: trailing columns kept last in every QR (the forcing-phase column: orthogonalised
+        #: against the whole state space, live and lost, its R_kk stays exactly 1)
+        self.keep_last = int(keep_last)
         self.sums = np.zeros(self.d)
         self.lost = np.zeros(self.d, dtype=bool)
         #: largest relative |R_kk| among the columns marked lost (how exact the collapse was)
         self.worst_collapse = 0.0
 
-    def reorthonormalise(self, Phi: np.ndarray) -> np.ndarray:
-        """Phi <- Q in place; add log |R_kk| to the sums of the live columns; return diag R."""
-        Q, R = np.linalg.qr(Phi)
+    def _qr(self, Phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """QR with the live columns first (in their order), the lost ones after them, so that
+        a lost column never takes part in orthogonalising a live one, and the keep_last
+        columns at the very end. Phi <- Q in place;
+        returns (order, diag R in that order, column norms before)."""
+        head = np.arange(self.d - self.keep_last)
+        tail = np.arange(self.d - self.keep_last, self.d)
+        order = np.concatenate([head[~self.lost[head]], head[self.lost[head]], tail])
+        A = Phi[:, order]
+        norms = np.linalg.norm(A, axis=0)
+        Q, R = np.linalg.qr(A)
         diag = np.diag(R).copy()
-        Phi[:] = Q * np.where(diag < 0, -1.0, 1.0)
+        Phi[:, order] = Q * np.where(diag < 0, -1.0, 1.0)
+        return order, diag, norms
+
+    def _add(self, order: np.ndarray, diag: np.ndarray) -> None:
         with np.errstate(divide="ignore"):
             logs = np.log(np.abs(diag))
-        self.sums[~self.lost] += logs[~self.lost]
-        return diag
+        live = ~self.lost[order]
+        self.sums[order[live]] += logs[live]
+
+    def reorthonormalise(self, Phi: np.ndarray) -> np.ndarray:
+        """Phi <- Q in place; add log |R_kk| to the sums of the live columns; return diag R
+        (in column order)."""
+        order, diag, _ = self._qr(Phi)
+        self._add(order, diag)
+        out = np.empty(self.d)
+        out[order] = diag
+        return out
 
     def collapse(self, Phi: np.ndarray, rank_loss: int) -> np.ndarray:
-        """Re-orthonormalise after a map of rank d - rank_loss and mark the collapsed columns."""
-        norms = np.linalg.norm(Phi, axis=0)
-        Q, R = np.linalg.qr(Phi)
-        diag = np.diag(R).copy()
+        """Re-orthonormalise after a map of rank d - rank_loss and mark the collapsed columns:
+        the rank_loss smallest |R_kk| / |Phi_k| (already lost columns usually collapse again
+        and then add nothing)."""
+        order, diag, norms = self._qr(Phi)
         ratio = np.abs(diag) / np.where(norms > 0, norms, 1.0)
-        order = np.argsort(ratio)
-        gone = order[:rank_loss]
-        self.worst_collapse = max(self.worst_collapse, float(ratio[gone].max()) if gone.size else 0.0)
-        self.lost[gone] = True
-        Phi[:] = Q * np.where(diag < 0, -1.0, 1.0)
-        with np.errstate(divide="ignore"):
-            logs = np.log(np.abs(diag))
-        self.sums[~self.lost] += logs[~self.lost]
-        return diag
+        gone = np.argsort(ratio, kind="stable")[:rank_loss]
+        if gone.size:
+            self.worst_collapse = max(self.worst_collapse, float(ratio[gone].max()))
+        self.lost[order[gone]] = True
+        self._add(order, diag)
+        out = np.empty(self.d)
+        out[order] = diag
+        return out
 
     def exponents(self, elapsed_s: float) -> np.ndarray:
         """Per-column exponents [1/s]: sums / elapsed, -inf for lost columns."""

@@ -83,7 +83,7 @@ class BouncingBall:
         ``impacts`` impacts after ``transient`` ones; QR after every impact."""
         e, g = self.restitution, self.gravity_mps2
         t, v = float(t0), float(v0)
-        acc = QRAccumulator(3)
+        acc = QRAccumulator(3, keep_last=1)
         Phi = np.eye(3)
         t_start = t
         for k in range(transient + impacts):
@@ -93,7 +93,7 @@ class BouncingBall:
             v_plus = (1.0 + e) * self.table(t1)[1] - e * v_minus
             if k == transient:
                 Phi[:] = np.eye(3)
-                acc = QRAccumulator(3)
+                acc = QRAccumulator(3, keep_last=1)
                 t_start = t
             flight = np.array([[1.0, tau, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
             S = self.saltation(t1, v_minus, v_plus)

@@ -14,7 +14,9 @@ Two passes over a span of whole forcing periods:
 
 A singular saltation matrix (plastic impact or contact onset) hands its rank loss to the
 ``benettin.QRAccumulator``, which re-orthonormalises at once and marks the collapsed
-directions (-inf exponents).
+directions (-inf exponents). A span that starts on a sliding contact starts with the
+projection onto the contact manifold's tangent space (``saltation.constraint_projector``):
+perturbations off the manifold are not admissible there.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from analytic.events import EventLog, EventRecord, EventSettings, integrate_even
 from analytic.limiters import Contact, pack
 
 from .benettin import QRAccumulator, rank_loss
-from .saltation import event_saltation
+from .saltation import constraint_projector, event_saltation
 from .variational import check_model, flow_variational, forcing_cuts, torque_index
 
 
@@ -80,6 +82,13 @@ def propagate(model: ChainModel, contacts: list[Contact], x0: np.ndarray, t0: fl
     active = np.array(sorted(start.active_plus), dtype=np.int64)
     events = [r for r in records[1:]]
     state = {"t": float(t0), "tau": math.nan, "div": 0.0}
+    singular = 0
+    if active.size:  # a start on a sliding contact: the off-manifold directions are lost at once
+        P = constraint_projector(p, G, active, x, phase=(d > n2))
+        Phi[:] = P @ Phi
+        singular += 1
+        if accumulator is not None:
+            accumulator.collapse(Phi, rank_loss(P))
 
     def flow(b: float) -> None:
         if b <= state["t"]:
@@ -90,7 +99,6 @@ def propagate(model: ChainModel, contacts: list[Contact], x0: np.ndarray, t0: fl
         state["t"] = b
 
     log_det = 0.0
-    singular = 0
     ie = 0
     for k in range(periods):
         b = float(grid[k + 1])

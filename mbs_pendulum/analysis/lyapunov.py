@@ -123,7 +123,7 @@ def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, tra
     T = float(model.forcing.period_s)
     x = np.array(x0, dtype=float)[:n2].copy()
     Phi = np.eye(d)
-    acc = QRAccumulator(d)
+    acc = QRAccumulator(d, keep_last=1 if phase else 0)
     running = np.empty((periods, d))
     times = np.empty(periods)
     if contacts:

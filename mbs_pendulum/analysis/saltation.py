@@ -139,3 +139,32 @@ def event_saltation(p: np.ndarray, G: np.ndarray, restitution: np.ndarray, rec: 
         P[:n, :n] -= Y @ np.linalg.solve(Js @ Y, Js)
         S = P @ D
     return S
+
+
+def constraint_projector(p: np.ndarray, G: np.ndarray, active, y: np.ndarray, phase: bool = True) -> np.ndarray:
+    """Orthogonal projector onto the tangent space of the contact manifold
+    {g_S(psi) = 0, J_S(psi) psi_dot = 0} at y (2n + phase square; identity for no contacts).
+
+    For a start (or a window start) on a sliding contact: perturbations off the manifold are
+    not admissible, so they are removed at once (2 per contact, the -inf exponents). With
+    C = [[J, 0], [d(J psi_dot)/d psi, J]] (the psi-derivative by central differences),
+    P = I - C^T (C C^T)^-1 C."""
+    n = int(p[0])
+    n2 = 2 * n
+    d = n2 + (1 if phase else 0)
+    S = sorted(active)
+    if not S:
+        return np.eye(d)
+    psi, om = np.asarray(y, float)[:n], np.asarray(y, float)[n:n2]
+    J = _jacobians(p, G, S, psi)
+    dJv = np.empty((len(S), n))
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = PSI_STEP
+        dJv[:, j] = (_jacobians(p, G, S, psi + e) @ om - _jacobians(p, G, S, psi - e) @ om) / (2.0 * PSI_STEP)
+    C = np.zeros((2 * len(S), d))
+    C[:len(S), :n] = J
+    C[len(S):, :n] = dJv
+    C[len(S):, n:n2] = J
+    return np.eye(d) - C.T @ np.linalg.solve(C @ C.T, C)
+

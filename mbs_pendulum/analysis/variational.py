@@ -28,7 +28,9 @@ time-dependent discontinuity (Aizerman-Gantmakher)
 unipotent (det = 1, so it adds nothing to the sum of the exponents).
 
 The augmented system (x, Phi, integral of tr J) is integrated by a compiled classical RK4
-with a fixed step of at most h_max on each smooth segment.
+on each smooth segment, in chunks of ``CHUNK_STEPS`` equal steps of at most h_max and at
+most ``ROT_STEP`` / max |psi_dot_i| (0.02 rad of rotation per step: RK4's error then stays
+~1e-10 per step also for a whirling chain, where 3 ms steps would turn links by 0.4 rad).
 """
 
 from __future__ import annotations
@@ -41,8 +43,12 @@ import numpy as np
 from analytic.dynamics import ChainModel, base_size, chain_jacobian
 from analytic.events import _rhs_c
 
-#: relative central-difference step of the reaction term's Jacobian
+#: relative central-difference step of the constrained field's Jacobian
 FD_STEP = 1e-6
+#: largest rotation of any link per RK4 step [rad] (a whirling chain needs steps below h_max)
+ROT_STEP = 0.02
+#: RK4 steps per chunk, after which the step is chosen again from the angular velocities
+CHUNK_STEPS = 64
 NO_CONTACTS = np.zeros((0, 0))
 NO_ACTIVE = np.zeros(0, dtype=np.int64)
 
@@ -178,10 +184,22 @@ def flow_variational(cuts, taus, h_max, x, Phi, p, i_tau, tau_prev, G, act, beta
         if not np.isnan(prev) and prev != taus[k]:
             _switch_saltation(a, x, Phi, p, work, i_tau, prev, taus[k], G, act, beta)
         p[i_tau] = taus[k]
-        m = int(math.ceil((b - a) / h_max - 1e-9))
-        if m < 1:
-            m = 1
-        integral += _rk4_segment(a, b, m, x, Phi, p, work, G, act, beta)
+        u = a
+        while u < b:  # chunks of <= CHUNK_STEPS steps, each step <= h_max and <= ROT_STEP / |w|max
+            wmax = 0.0
+            for i in range(n):
+                wmax = max(wmax, abs(x[n + i]))
+            h = h_max
+            if wmax * h > ROT_STEP:
+                h = ROT_STEP / wmax
+            v = min(b, u + CHUNK_STEPS * h)
+            if b - v < 1e-3 * h:
+                v = b
+            m = int(math.ceil((v - u) / h - 1e-9))
+            if m < 1:
+                m = 1
+            integral += _rk4_segment(u, v, m, x, Phi, p, work, G, act, beta)
+            u = v
         prev = taus[k]
     return integral
 
