@@ -185,6 +185,7 @@ def sweep(config: str | dict, param: str, start: float, stop: float, steps: int,
     mpath = out / SWEEP_META
     if mpath.is_file():
         old = json.loads(mpath.read_text())
+        old.setdefault("floquet", False)  # sweeps written before the option existed
         if old != meta:
             raise ValueError(f"{out} holds a different sweep ({mpath}); use another --out folder")
     else:

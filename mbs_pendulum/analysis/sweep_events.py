@@ -18,7 +18,8 @@ Between consecutive steps of a branch (``detect_along_branch``):
   where up and down sweeps part;
 * Neimark-Sacker: a complex pair through |mu| = 1;
 * loss of periodicity / periodic window: p -> None / None -> p (chaos, quasi-periodicity,
-  or a transient longer than the settling time);
+  or a transient longer than the settling time); a single non-periodic step between two
+  steps of the same period is taken as unsettled, not reported;
 * grazing: the impacts per period change, or an impact speed falls below
   ``graze_speed`` [rad/s or m/s]: an impact with ~0 normal velocity.
 """
@@ -82,7 +83,11 @@ def detect_along_branch(records: list[dict], jump_tol: float = 0.05, graze_speed
     """Bifurcations between consecutive finished steps of one branch (module docstring):
     [{"branch", "kind", "value" (midpoint), "between": [a, b], "detail"}]."""
     out = []
-    recs = [r for r in records if not r.get("failed") and r.get("samples")]
+    recs = [dict(r) for r in records if not r.get("failed") and r.get("samples")]
+    for i in range(1, len(recs) - 1):  # one unsettled step between two of the same period
+        p_prev, p_next = recs[i - 1].get("period"), recs[i + 1].get("period")
+        if recs[i].get("period") is None and p_prev and p_prev == p_next:
+            recs[i]["period"] = p_prev
     jumps = [_jump(a, b) for a, b in zip(recs[:-1], recs[1:])]
     for i, (a, b) in enumerate(zip(recs[:-1], recs[1:])):
         found = []
