@@ -31,6 +31,7 @@ from analytic.integrate import integrate  # noqa: E402
 from mbs_pendulum.analysis.bouncing_ball import BouncingBall  # noqa: E402
 from mbs_pendulum.analysis.hybrid import hybrid_monodromy  # noqa: E402
 from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum, two_trajectory_largest  # noqa: E402
+from mbs_pendulum.analysis.poincare import off_contact_start  # noqa: E402
 from mbs_pendulum.config import load_config  # noqa: E402
 from mbs_pendulum.limiter_spec import load_limited_config  # noqa: E402
 
@@ -85,11 +86,7 @@ def monodromy_checks() -> list[dict]:
     for name in ("fig3_periodic", "c1_stop"):
         cfg, contacts, _ = load_limited_config(name)
         T = cfg.model.forcing.period_s
-        t = np.linspace(0.0, 61 * T, 6101)
-        tr, _ = integrate_events(cfg.model, contacts, cfg.x0, t)
-        gaps = np.array([min(c.gap(y[:3]) for c in contacts) for y in tr.x])
-        i = 6000 + int(np.argmax(gaps[6000:]))
-        t0, x = float(t[i]), tr.x[i]
+        t0, x = off_contact_start(cfg.model, contacts, cfg.x0, 60)
         _, M = hybrid_monodromy(cfg.model, contacts, x, t0, 1, h_max=0.0005)
 
         def P(y):

@@ -254,9 +254,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--no-decaying", action="store_true")
     v.set_defaults(func=cmd_virtual_rig)
 
-    from .analysis.cli_commands import add_bifurcation_parser, add_lyapunov_parser
+    from .analysis.cli_commands import add_bifurcation_parser, add_floquet_parser, add_lyapunov_parser
 
     add_lyapunov_parser(sub)
+    add_floquet_parser(sub)
     add_bifurcation_parser(sub)
     return p
 

@@ -13,6 +13,7 @@ from mbs_pendulum.analysis.benettin import rank_loss
 from mbs_pendulum.analysis.bouncing_ball import BouncingBall
 from mbs_pendulum.analysis.hybrid import hybrid_monodromy
 from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum
+from mbs_pendulum.analysis.poincare import off_contact_start
 from mbs_pendulum.analysis.saltation import event_saltation
 from mbs_pendulum.limiter_spec import load_limited_config
 from tests.conftest import c1_model
@@ -96,12 +97,7 @@ def test_sum_rule_through_impacts():
 
 def _free_state_on_attractor(cfg, contacts, periods: int = 60):
     """A state on the attractor where the contact is open (start of a monodromy)."""
-    T = cfg.model.forcing.period_s
-    t = np.linspace(0.0, (periods + 1) * T, (periods + 1) * 100 + 1)
-    tr, _ = integrate_events(cfg.model, contacts, cfg.x0, t)
-    gaps = np.array([min(c.gap(y[:3]) for c in contacts) for y in tr.x])
-    i = periods * 100 + int(np.argmax(gaps[periods * 100:]))
-    return float(t[i]), tr.x[i]
+    return off_contact_start(cfg.model, contacts, cfg.x0, periods)
 
 
 @pytest.mark.parametrize("case", ["fig3_periodic", "impacting_c1"])

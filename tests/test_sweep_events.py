@@ -87,3 +87,15 @@ def test_shooting_through_sliding_finds_the_fig3_periodic_orbit():
     assert np.abs(orbit.x - x).max() < 1e-6  # the attractor's point
     lam = orbit.exponents(cfg.model.forcing.period_s)
     assert np.sum(np.isneginf(lam)) == 2 and np.all(lam[np.isfinite(lam)] < 0)
+
+
+def test_cli_floquet(capsys):
+    from mbs_pendulum.cli import main
+
+    assert main(["floquet", "fig3_periodic", "--transient", "40", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["period"] == 1 and out["stable"] and out["exponents"][-2:] == ["-inf", "-inf"]
+    assert out["residual"] < 1e-10
+    np.testing.assert_allclose(sorted(out["moduli"])[-4:], [0.29913, 0.29913, 0.49257, 0.49257], atol=1e-4)
+    assert main(["floquet", "fig3_chaotic", "--transient", "5"]) == 2  # no periodic attractor: one line
+    assert "no periodic attractor" in capsys.readouterr().err

@@ -2,6 +2,7 @@
 
     sub = parser.add_subparsers(...)
     add_lyapunov_parser(sub)
+    add_floquet_parser(sub)
     add_bifurcation_parser(sub)
 """
 
@@ -77,6 +78,72 @@ def add_lyapunov_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="folder for lyapunov.json and the running-estimate plot")
     p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     p.set_defaults(func=cmd_lyapunov)
+    return p
+
+
+def cmd_floquet(args: argparse.Namespace) -> int:
+    """The periodic orbit the config settles on: shooting + Floquet multipliers."""
+    from analytic.integrate import IntegrationError
+    from mbs_pendulum.config import load_config
+
+    from .poincare import off_contact_start, refine_periodic_orbit, stroboscopic_map
+    from .sweep_events import attractor_period
+
+    cfg = load_config(args.config, _parse_set(args.set))
+    if not hasattr(cfg.model.forcing, "period_s"):
+        raise MbsPendulumError(f"{cfg.source}: forcing.type: a periodic forcing (square or sine) is needed")
+    contacts = cfg.limiters or None
+    T = float(cfg.model.forcing.period_s)
+    t = time.perf_counter()
+    try:
+        t0, x = off_contact_start(cfg.model, contacts or [], cfg.x0, args.transient)
+        k = args.period
+        if k is None:
+            samples, y = [x], x
+            for _ in range(2 * args.max_period):
+                y = stroboscopic_map(cfg.model, y, t0, 1, 1e-10, 1e-12, contacts)
+                samples.append(y)
+                t0 += T
+            x = y
+            k = attractor_period(np.array(samples), tol=1e-5)
+            if k is None:
+                raise MbsPendulumError(f"{cfg.source}: no periodic attractor of period <= {args.max_period} "
+                                       f"after {args.transient} transient periods; give --period K or a longer "
+                                       "--transient (the attractor may be quasi-periodic or chaotic)")
+        orbit = refine_periodic_orbit(cfg.model, x, k, t0, contacts, tol=args.tol)
+    except (ValueError, FloatingPointError, IntegrationError) as exc:
+        raise MbsPendulumError(f"{cfg.source}: {exc}") from None
+    if orbit is None:
+        raise MbsPendulumError(f"{cfg.source}: Newton shooting on the {k}-periodic map did not converge")
+    wall = time.perf_counter() - t
+    lam = orbit.exponents(T)
+    out = {"config": cfg.name, "period": orbit.k, "t0_s": orbit.t0, "x": orbit.x.tolist(),
+           "multipliers": [[float(m.real), float(m.imag)] for m in orbit.multipliers],
+           "moduli": [float(abs(m)) for m in orbit.multipliers],
+           "exponents": [("-inf" if v == -np.inf else float(v)) for v in lam],
+           "stable": orbit.stable, "classification": orbit.classify(), "residual": orbit.residual,
+           "iterations": orbit.iterations, "wall_s": wall}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"{cfg.name}: period-{orbit.k} orbit (T = {T:.6g} s) at t0 = {orbit.t0:.6g} s, "
+              f"{orbit.classify()}; |P^k(x) - x| = {orbit.residual:.2g} after {orbit.iterations} Newton steps")
+        print("  multipliers " + ", ".join(f"{m:.5g}" for m in orbit.multipliers))
+        print("  exponents   " + ", ".join(f"{v:.5g}" for v in lam) + " [1/s]")
+    return 0
+
+
+def add_floquet_parser(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("floquet", help="periodic orbit by shooting and its Floquet multipliers")
+    p.add_argument("config", help="YAML config path or preset name")
+    p.add_argument("--transient", type=int, default=100, help="forcing periods before looking (default 100)")
+    p.add_argument("--period", type=int, default=None, help="the orbit's period in forcing periods "
+                   "(default: found from the stroboscopic samples)")
+    p.add_argument("--max-period", type=int, default=12, help="longest period looked for (default 12)")
+    p.add_argument("--tol", type=float, default=1e-10, help="shooting tolerance |P^k(x) - x| (default 1e-10)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
+    p.set_defaults(func=cmd_floquet)
     return p
 
 

@@ -168,6 +168,24 @@ def refine_periodic_orbit(model: ChainModel, x: np.ndarray, k: int, t0: float = 
     return orbit
 
 
+def off_contact_start(model: ChainModel, contacts: list, x0: np.ndarray, transient_periods: int,
+                      per_period: int = 100, rtol: float = 1e-10, atol: float = 1e-12) -> tuple[float, np.ndarray]:
+    """(t0, x(t0)) in the period after ``transient_periods`` where the smallest gap of the
+    contacts is largest (a start for shooting or a monodromy with limiters: off every
+    obstacle, so all perturbations are admissible); (0-phase, state) without contacts."""
+    T = float(model.forcing.period_s)
+    k = int(transient_periods)
+    if not contacts:
+        return k * T, integrate(model, np.asarray(x0, float), np.array([0.0, k * T]), rtol, atol).x[-1]
+    from analytic.events import integrate_events
+
+    t = np.linspace(0.0, (k + 1) * T, (k + 1) * per_period + 1)
+    tr, _ = integrate_events(model, contacts, np.asarray(x0, float), t, rtol, atol)
+    gaps = np.array([min(c.gap(y[:model.n_links]) for c in contacts) for y in tr.x[k * per_period:]])
+    i = k * per_period + int(np.argmax(gaps))
+    return float(t[i]), tr.x[i].copy()
+
+
 def detect_bifurcations(values: np.ndarray, multipliers: list[np.ndarray], tol: float = 0.0) -> list[dict]:
     """Crossings of the unit circle between consecutive points of a sweep of periodic
     orbits: {'value', 'kind': 'period doubling' | 'fold' | 'Neimark-Sacker'}."""
