@@ -1,7 +1,8 @@
 """Fig. 3 spectra: Lyapunov exponents of the periodic, quasi-periodic and chaotic attractors
 of the triple pendulum (C1) with the horizontal barrier under the end of link 3 (e = 0).
 
-For each bundled preset (``fig3_periodic``, ``fig3_quasiperiodic``, ``fig3_chaotic``) the
+For each bundled preset (``fig3_periodic``, ``fig3_quasiperiodic``, ``fig3_chaotic``, and the
+impacts-only torus ``fig3_quasiperiodic_impacts``) the
 7 exponents (state + forcing phase) are computed through the impacts and the stretches of
 permanent contact (``mbs-pendulum lyapunov`` does the same for one config), the running
 estimates are plotted, and the spectrum's signature is checked:
@@ -36,10 +37,12 @@ from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum  # noqa: E402
 from mbs_pendulum.limiter_spec import load_limited_config  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "output"
-PRESETS = {"fig3_periodic": "periodic", "fig3_quasiperiodic": "quasi-periodic", "fig3_chaotic": "chaotic"}
-#: Fig. 3 caption of the seed paper (b: quasi-periodic, c: chaotic; (a) has no values there)
-PAPER = {"quasi-periodic": [0.00, 0.0, -0.10, -1.05, -2.0, -math.inf, -math.inf],
-         "chaotic": [0.01, 0.0, -0.12, -0.74, -1.92, -math.inf, -math.inf]}
+PRESETS = {"fig3_periodic": "periodic", "fig3_quasiperiodic": "quasi-periodic", "fig3_chaotic": "chaotic",
+           "fig3_quasiperiodic_impacts": "quasi-periodic"}
+#: Fig. 3 caption of the seed paper (b: quasi-periodic, c: chaotic; (a) has no values there),
+#: both with sliding stretches
+PAPER = {"fig3_quasiperiodic": [0.00, 0.0, -0.10, -1.05, -2.0, -math.inf, -math.inf],
+         "fig3_chaotic": [0.01, 0.0, -0.12, -0.74, -1.92, -math.inf, -math.inf]}
 
 
 def signature(exponents: np.ndarray, zero_tol: float) -> dict:
@@ -70,7 +73,7 @@ def main(argv=None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    fig, axes = plt.subplots(1, len(PRESETS), figsize=(5 * len(PRESETS), 4))
     rows = []
     for ax, (name, expected) in zip(axes, PRESETS.items()):
         cfg, contacts, _ = load_limited_config(name)
@@ -80,7 +83,7 @@ def main(argv=None) -> int:
         wall = time.perf_counter() - t
         sig = signature(r.exponents, a.zero_tol)
         rows.append({"config": name, "expected": expected, **r.to_json(), "signature": sig,
-                     "signature_ok": sig["class"] == expected, "paper": [_fmt(v) for v in PAPER.get(expected, [])],
+                     "signature_ok": sig["class"] == expected, "paper": [_fmt(v) for v in PAPER.get(name, [])],
                      "wall_s": wall})
         for i in range(r.running.shape[1]):
             if np.isfinite(r.exponents[i]):

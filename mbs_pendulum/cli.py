@@ -199,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("simulate", help="simulate a chain and write CSV + plots")
     s.add_argument("config", help="YAML config path or preset name (a1, b1, c1; with limiters: piston, "
-                                  "fig3_periodic, fig3_quasiperiodic, fig3_chaotic, c1_stop)")
+                                  "fig3_periodic, fig3_quasiperiodic, fig3_chaotic, fig3_quasiperiodic_impacts, c1_stop)")
     s.add_argument("--backend", choices=["analytic", "exudyn"], default=None,
                    help="engine (default: the config's simulation.backend)")
     s.add_argument("--out", default="out", help="output folder (default: ./out)")

@@ -51,7 +51,8 @@ PAPER_DAMPING = 1e-3  # N mm s -> N m s
 
 PRESETS = ("a1", "b1", "c1")
 #: bundled examples with rigid limiters (impacts, permanent contact)
-LIMITER_PRESETS = ("piston", "fig3_periodic", "fig3_quasiperiodic", "fig3_chaotic", "c1_stop")
+LIMITER_PRESETS = ("piston", "fig3_periodic", "fig3_quasiperiodic", "fig3_chaotic", "fig3_quasiperiodic_impacts",
+                   "c1_stop")
 
 PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]

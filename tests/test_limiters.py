@@ -96,7 +96,8 @@ def test_spec_errors_name_the_field() -> None:
     assert ei.value.field == "limiters[0].link"
 
 
-@pytest.mark.parametrize("name", ["piston", "fig3_periodic", "fig3_quasiperiodic", "fig3_chaotic"])
+@pytest.mark.parametrize("name", ["piston", "fig3_periodic", "fig3_quasiperiodic", "fig3_chaotic",
+                                  "fig3_quasiperiodic_impacts", "c1_stop"])
 def test_presets_load_with_their_limiters(name: str) -> None:
     cfg, contacts, cm = load_limited_config(name)
     assert contacts and cm.stiffness > 0

@@ -73,7 +73,7 @@ def test_saltation_determinant_is_e_squared():
 
 
 def test_plastic_impacts_and_contact_onsets_lose_one_and_two_directions():
-    for name, loss in (("fig3_quasiperiodic", 1), ("fig3_periodic", 2)):
+    for name, loss in (("fig3_quasiperiodic_impacts", 1), ("fig3_periodic", 2)):
         cfg, contacts, _ = load_limited_config(name)
         T = cfg.model.forcing.period_s
         recs = []
@@ -129,18 +129,23 @@ def test_monodromy_through_impacts_matches_finite_differences(case):
 
 def test_fig3_spectra_signatures():
     """Periodic: 0 (phase) and negatives, two -inf (sliding); chaotic: one positive, two
-    -inf; quasi-periodic (plastic impacts, no sliding): a second near-zero exponent, one -inf."""
+    -inf; quasi-periodic with sliding: a second near-zero exponent, two -inf; the
+    quasi-periodic torus with plastic impacts only: a second near-zero exponent, one -inf."""
     out = {}
-    for name, periods in (("fig3_periodic", 30), ("fig3_chaotic", 100), ("fig3_quasiperiodic", 200)):
+    for name, periods in (("fig3_periodic", 30), ("fig3_chaotic", 100), ("fig3_quasiperiodic", 200),
+                          ("fig3_quasiperiodic_impacts", 200)):
         cfg, contacts, _ = load_limited_config(name)
         r = lyapunov_spectrum(cfg.model, cfg.x0, periods=periods, transient_periods=50, contacts=contacts)
         assert r.exponents.size == 7
         out[name] = r.exponents
-    per, cha, qp = out["fig3_periodic"], out["fig3_chaotic"], out["fig3_quasiperiodic"]
+    per, cha = out["fig3_periodic"], out["fig3_chaotic"]
+    qp, qpi = out["fig3_quasiperiodic"], out["fig3_quasiperiodic_impacts"]
     zero = 1e-12  # the phase exponent: round-off only
     assert abs(per[0]) < zero and np.all(per[1:5] < -0.1) and np.all(np.isneginf(per[5:]))
     assert cha[0] > 0.2 and abs(cha[1]) < zero and cha[2] < -0.1 and np.all(np.isneginf(cha[5:]))
-    assert abs(qp[0]) < 0.02 and abs(qp[1]) < zero and qp[2] < -0.03 and np.isneginf(qp[6]) and np.isfinite(qp[5])
+    assert abs(qp[0]) < 0.02 and abs(qp[1]) < zero and qp[2] < -0.01 and np.all(np.isneginf(qp[5:]))
+    assert abs(qpi[0]) < 0.02 and abs(qpi[1]) < zero and qpi[2] < -0.03 and np.isneginf(qpi[6])
+    assert np.isfinite(qpi[5])
 
 
 def test_periodic_orbit_lyapunov_sum_matches_floquet():

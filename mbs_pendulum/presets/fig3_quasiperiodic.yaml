@@ -4,11 +4,15 @@
 # The barrier y = -0.57 m lies above the hanging end (reach 0.594 m with l3 = 0.2 m), so the
 # chain comes to lie on it: impacts and stretches of permanent contact (sliding along it).
 # Found by a scan of the forcing amplitude and frequency (comparisons/fig3_barrier.py --scan);
-# quasi-periodic: two impacts per forcing period, the stroboscopic samples do not repeat
-# (no period up to 60 T over 400 T) and a twin start (psi1 + 1e-8 rad) separates only
-# linearly (6.6e-8 rad at 200 T, 3.7e-7 rad at 800 T): a torus. It has no sliding stretch.
+# Quasi-periodic WITH sliding, as in the paper's Fig. 3(b): found by a scan of Lyapunov
+# spectra (q = 1.75-2.5 N m, f = 0.55-0.95 Hz, then 0.69-0.72 Hz in steps of 0.0025 Hz at
+# q = 2 N m), just past the frequency where a periodic sliding orbit's complex multiplier
+# pair leaves the unit circle. Per forcing period four impacts and two stretches of
+# permanent contact; the stroboscopic samples do not repeat (no period up to 24 T over
+# 400 T) and a twin start (psi1 + 1e-8 rad) stays within 1.1e-7 rad: a torus. Spectrum
+# (1000 periods after 200): 0.0012, 0, -0.026, -0.427, -0.429, -inf, -inf 1/s.
 name: fig3_quasiperiodic
-description: "Triple pendulum C1 + horizontal barrier under O4, e = 0, sine forcing q = 2.25 N m, f = 0.7 Hz (quasiperiodic)"
+description: "Triple pendulum C1 + horizontal barrier under O4, e = 0, sine forcing q = 2.0 N m, f = 0.6975 Hz (quasiperiodic, with sliding)"
 gravity_mps2: 9.81
 chain:
   lumped:
@@ -25,8 +29,8 @@ resistance:
   viscous: 0.532
 forcing:
   type: sine
-  amplitude_nm: 2.25
-  frequency_hz: 0.7
+  amplitude_nm: 2.0
+  frequency_hz: 0.6975
   phase_rad: 0.0
 initial:
   psi_rad: [0.5, 0.5, 0.5]      # O4 at y = -0.521 m, above the barrier
