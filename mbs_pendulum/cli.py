@@ -117,9 +117,19 @@ def cmd_identify(args: argparse.Namespace) -> int:
     data = read_experiments(args.data_dir)
     cfg = _start_model(args.data_dir, args.model, data.links, _parse_set(args.set))
     fit_runs, held = _split_holdout(data, args.holdout)
-    res = identify(cfg, data, args.out, args.optimizer, args.resume, args.quiet, fit_runs)
+    if args.starts < 1:
+        raise MbsPendulumError(f"--starts {args.starts}: give at least 1")
+    try:
+        res = identify(cfg, data, args.out, args.optimizer, args.resume, args.quiet, fit_runs, args.starts,
+                       args.spread, args.seed, args.workers, args.scheduler)
+    except RuntimeError as exc:  # an executor that cannot be used (e.g. dask missing)
+        raise MbsPendulumError(str(exc)) from None
     print(f"identified {cfg.name} on {len(fit_runs)} runs: F_cr {res.fcr:.4e} rad^2 "
           f"({res.fit.evaluations:.0f} evaluations, {res.fit.seconds:.1f} s); wrote {args.out}/report.md")
+    if res.multistart:
+        m = res.multistart
+        print(f"  multistart: {m['starts']} starts, best from start {m['best_start']}, "
+              f"{m['starts_within_1_percent']} within 1 % of the best; wrote {args.out}/multistart.jsonl")
     return 0
 
 
@@ -230,7 +240,16 @@ def build_parser() -> argparse.ArgumentParser:
         i.add_argument("--quiet", action="store_true", help="no progress lines")
         if name == "identify":
             i.add_argument("--optimizer", choices=["least_squares", "paper_simplex"], default=None)
-            i.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json")
+            i.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json "
+                                                                 "(and the finished starts of a multistart)")
+            i.add_argument("--starts", type=int, default=1,
+                           help="multistart: fit from this many starting points (default 1)")
+            i.add_argument("--spread", type=float, default=0.3,
+                           help="log-normal scatter of the multistart starting parameters (default 0.3)")
+            i.add_argument("--seed", type=int, default=0, help="random seed of the multistart starts")
+            g = i.add_mutually_exclusive_group()
+            g.add_argument("--workers", type=int, default=None, help="local processes for the starts")
+            g.add_argument("--scheduler", default=None, help="Dask distributed scheduler address for the starts")
         else:
             i.add_argument("--max-effects", type=int, default=3)
         i.set_defaults(func=func)

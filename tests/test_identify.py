@@ -125,3 +125,24 @@ def test_predict_command(rig_data: Path, capsys: pytest.CaptureFixture[str]) -> 
     assert set(doc) >= {"rms_rad", "runs"} and len(doc["runs"]) == 3
     # the true model predicts to about the noise (states estimated from 20 noisy samples)
     assert doc["rms_rad"] < 0.05
+
+
+def test_multistart_identification_resumes(rig_data: Path, tmp_path: Path) -> None:
+    """Three starts (the configured one + two log-normal scatters), streamed to
+    multistart.jsonl; a rerun with more starts and resume fits only the new ones; the
+    reported fit is at least as good as the best start."""
+    from mbs_pendulum.ident.multistart import read_log
+
+    cfg = load_config("c1", {**PERTURBED, "identification.max_iterations": 6})
+    data = read_experiments(rig_data)
+    identify(cfg, data, tmp_path, quiet=True, starts=2, workers=1)
+    first = read_log(tmp_path / "multistart.jsonl")
+    assert [r["start"] for r in first] == [0, 1]
+    res = identify(cfg, data, tmp_path, quiet=True, starts=3, workers=1, resume=True)
+    log = read_log(tmp_path / "multistart.jsonl")
+    assert [r["start"] for r in log] == [0, 1, 2] and log[:2] == first  # only start 2 was fitted
+    assert len({json.dumps(r["values"]) for r in log}) == 3  # different starting points
+    doc = json.loads((tmp_path / "report.json").read_text())
+    assert doc["multistart"]["starts"] == 3
+    assert res.fcr <= min(r["fcr"] for r in log) * (1 + 1e-9)
+    assert doc["multistart"]["best_fcr"] == pytest.approx(min(r["fcr"] for r in log))

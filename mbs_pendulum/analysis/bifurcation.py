@@ -8,8 +8,8 @@ and then sampled at the forcing period ``samples`` times (stroboscopic map). Eac
 restarts at t = 0 from a state taken at a multiple of the period, so the forcing phase is
 continuous. Sweeping up and down exposes coexisting attractors as hysteresis.
 
-Branches (a direction and a starting state) are independent and run through an executor:
-``concurrent.futures.ProcessPoolExecutor`` locally, or Dask distributed when a scheduler
+Branches (a direction and a starting state) are independent and run through
+``mbs_pendulum.executors.map_tasks``: local processes, or Dask distributed when a scheduler
 address is given (``dask.distributed`` must be importable; the workers must see the
 output folder, e.g. a shared filesystem). Every finished step is appended as one JSON
 line to ``OUT/<branch>.jsonl`` (flushed), so an interrupted sweep resumes from the last
@@ -31,14 +31,14 @@ with "failed" and the next step restarts from the config's initial state.
 from __future__ import annotations
 
 import json
-import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from mbs_pendulum.executors import map_tasks
 
 SWEEP_META = "sweep.json"
 BIFURCATIONS = "bifurcations.json"
@@ -136,16 +136,6 @@ def run_branch(doc: dict, base: str | None, source: str | None, param: str, bran
     return str(path)
 
 
-def _executor(workers: int | None, scheduler: str | None):
-    if scheduler:
-        try:
-            from dask.distributed import Client
-        except ImportError as exc:  # pragma: no cover - depends on the environment
-            raise RuntimeError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from exc
-        return Client(scheduler)
-    return ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
-
-
 def sweep(config: str | dict, param: str, start: float, stop: float, steps: int, out_dir: str | Path,
           both_directions: bool = True, workers: int | None = None, scheduler: str | None = None,
           transient_periods: int = 20, samples: int = 10, initial_states: list | None = None,
@@ -192,24 +182,7 @@ def sweep(config: str | dict, param: str, start: float, stop: float, steps: int,
         mpath.write_text(json.dumps(meta, indent=1))
     args = [(doc, base, source, param, b, str(out), transient_periods, samples, rtol, atol, floquet)
             for b in branches]
-    if (workers == 1 and not scheduler) or len(branches) == 1 and not scheduler:
-        for a in args:
-            run_branch(*a)
-    else:
-        ex = _executor(workers, scheduler)
-        try:
-            if scheduler:
-                futs = [ex.submit(run_branch, *a, pure=False) for a in args]
-                ex.gather(futs)
-            else:
-                futs = [ex.submit(run_branch, *a) for a in args]
-                for f in futs:
-                    f.result()
-        finally:
-            if scheduler:
-                ex.close()
-            else:
-                ex.shutdown()
+    map_tasks(run_branch, args, workers, scheduler)
     results = {b.name: read_records(out / f"{b.name}.jsonl") for b in branches}
     from .sweep_events import detect_along_branch
 

@@ -75,13 +75,9 @@ def _screen_one(args: tuple) -> tuple[float, np.ndarray]:
 
 
 def _pool_map(fn, jobs: list, workers: int) -> list:
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
+    from mbs_pendulum.executors import map_tasks
 
-    if workers > 1 and len(jobs) > 1:
-        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=mp.get_context("fork")) as pool:
-            return list(pool.map(fn, jobs))
-    return [fn(j) for j in jobs]
+    return map_tasks(fn, [(j,) for j in jobs], max(int(workers), 1))
 
 
 def refit_from_three_starts(current: IdentificationResult, prior: dict[str, float], cand: dict,

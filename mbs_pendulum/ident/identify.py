@@ -122,6 +122,8 @@ class IdentificationResult:
     uncertainty: dict
     notes: list[str]
     jacobian: np.ndarray | None = None
+    #: ``multistart.summary`` of a multistart run (report.json "multistart"), else None
+    multistart: dict | None = None
 
     @property
     def fcr(self) -> float:
@@ -159,8 +161,14 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
 
 
 def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: str | None = None,
-             resume: bool = False, quiet: bool = False, run_names: list[str] | None = None) -> IdentificationResult:
-    """Identify cfg's structure on data; write model YAML, report.json, report.md, figures into out."""
+             resume: bool = False, quiet: bool = False, run_names: list[str] | None = None, starts: int = 1,
+             spread: float = 0.3, seed: int = 0, workers: int | None = None,
+             scheduler: str | None = None) -> IdentificationResult:
+    """Identify cfg's structure on data; write model YAML, report.json, report.md, figures into out.
+
+    ``starts`` > 1: multistart (``multistart``: the configured start plus starts - 1
+    log-normal scatters of the free parameters by ``spread``, fitted as parallel jobs on
+    ``workers`` processes or the Dask ``scheduler``); the best one is polished and reported."""
     from .report import write_identification_outputs
 
     out = Path(out)
@@ -169,10 +177,27 @@ def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: 
     ident = cfg.spec.identification
     runs = prepare_runs(data, ident.sample_rate_hz, run_names)
     optimizer = optimizer or ident.optimizer
+    estimate_ic = ident.initial_conditions == "estimate"
     t0 = time.perf_counter()
-    res = fit_structure(structure, runs, optimizer, ident.max_iterations, ident.initial_conditions == "estimate",
-                        out / "checkpoint.json", resume, None if quiet else print_progress())
+    summary = None
+    z0 = None
+    if starts > 1:
+        from .multistart import run_multistart, summary as multistart_summary
+
+        records = run_multistart(structure, runs, optimizer, ident.max_iterations, estimate_ic, out, starts,
+                                 spread, seed, workers, scheduler, resume, quiet)
+        summary = multistart_summary(records)
+        z0 = np.array(records[0]["z"], float)
+        resume = False  # the polish starts from the best start, not from an older checkpoint
+    res = fit_structure(structure, runs, optimizer, ident.max_iterations, estimate_ic,
+                        out / "checkpoint.json", resume, None if quiet else print_progress(), z0=z0)
     res.notes = notes
+    if summary:
+        res.multistart = summary
+        res.notes.append(f"multistart: {summary['starts']} starts (spread {spread:g}), best F_cr "
+                         f"{summary['best_fcr']:.4e} rad^2 from start {summary['best_start']}, worst "
+                         f"{summary['worst_fcr']:.4e}; {summary['starts_within_1_percent']} starts within 1 % of the "
+                         "best (OUT/multistart.jsonl).")
     res.notes.append(f"{optimizer}: F_cr {res.fcr:.4e} rad^2 after {res.fit.evaluations:.0f} whole-data "
                      f"simulations in {time.perf_counter() - t0:.1f} s.")
     write_identification_outputs(res, cfg, data, out)

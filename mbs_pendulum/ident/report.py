@@ -99,6 +99,7 @@ def identification_json(res: "IdentificationResult") -> dict:
         },
         "history": res.fit.history,
         "notes": res.notes,
+        **({"multistart": res.multistart} if getattr(res, "multistart", None) else {}),
     }
 
 

@@ -1,0 +1,52 @@
+"""Where independent jobs run: this process, local processes, or a Dask cluster.
+
+``map_tasks(fn, jobs, workers, scheduler)`` returns ``[fn(*job) for job in jobs]`` in order:
+
+* in this process when ``workers == 1`` or there is a single job (and no scheduler);
+* otherwise in a ``concurrent.futures.ProcessPoolExecutor`` with ``workers`` processes
+  (default: the CPU count), started by fork so the compiled numba kernels of the parent
+  are reused;
+* on a Dask distributed cluster when ``scheduler`` is an address (``tcp://host:8786``):
+  ``dask.distributed`` must be importable, and the workers must see the same files (the
+  output folders that jobs stream their results into).
+
+Jobs that write their results to disk as they go (sweep branches, identification starts)
+make an interrupted run resumable whatever the executor.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, Callable, Sequence
+
+
+class ExecutorError(RuntimeError):
+    """The requested executor cannot be used (message says why)."""
+
+
+def dask_client(scheduler: str):
+    """A ``dask.distributed.Client`` connected to ``scheduler``."""
+    try:
+        from dask.distributed import Client
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ExecutorError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from exc
+    return Client(scheduler)
+
+
+def map_tasks(fn: Callable[..., Any], jobs: Sequence[tuple], workers: int | None = None,
+              scheduler: str | None = None) -> list:
+    """[fn(*job) for job in jobs], run as the module docstring says."""
+    jobs = list(jobs)
+    if scheduler:
+        client = dask_client(scheduler)
+        try:
+            return client.gather([client.submit(fn, *job, pure=False) for job in jobs])
+        finally:
+            client.close()
+    n = workers or os.cpu_count() or 1
+    if n == 1 or len(jobs) <= 1:
+        return [fn(*job) for job in jobs]
+    with ProcessPoolExecutor(max_workers=min(n, len(jobs)), mp_context=mp.get_context("fork")) as pool:
+        return [f.result() for f in [pool.submit(fn, *job) for job in jobs]]
