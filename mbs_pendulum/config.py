@@ -533,17 +533,50 @@ def load_config(path_or_preset: str | Path, overrides: dict[str, Any] | None = N
     return build_config(doc, source, base)
 
 
+def _path_tokens(path: str) -> list[str | int]:
+    """'limiters[0].restitution' or 'limiters.0.restitution' -> ['limiters', 0, 'restitution']."""
+    out: list[str | int] = []
+    for part in path.split("."):
+        name, _, rest = part.partition("[")
+        if name:
+            out.append(int(name) if name.isdigit() else name)
+        while rest:
+            idx, _, rest = rest.partition("]")
+            if not idx.strip().isdigit():
+                raise ValueError(f"bad index [{idx}]")
+            out.append(int(idx))
+            rest = rest[1:] if rest.startswith("[") else rest
+    return out
+
+
 def apply_overrides(doc: Any, overrides: dict[str, Any], source: str | None = None) -> dict[str, Any]:
-    """Return a copy of a YAML document with dotted-path values replaced."""
+    """Return a copy of a YAML document with dotted-path values replaced. A path may index
+    lists: ``limiters[0].restitution``, ``limiters.0.restitution``, ``chain.lumped.B[2]``
+    (ConfigError naming the path when the list is too short or the node is not a list)."""
     import copy
 
     out = copy.deepcopy(doc) if isinstance(doc, dict) else {}
     for path, value in overrides.items():
-        node = out
-        keys = path.split(".")
-        for k in keys[:-1]:
-            if not isinstance(node.get(k), dict):
-                node[k] = {}
-            node = node[k]
-        node[keys[-1]] = value
+        try:
+            keys = _path_tokens(path)
+        except ValueError as exc:
+            raise ConfigError(path, f"{exc}: use name[i] or name.i for list entries", source) from None
+        node: Any = out
+        for depth, k in enumerate(keys):
+            last = depth == len(keys) - 1
+            where = "".join(f"[{x}]" if isinstance(x, int) else (f".{x}" if i else x)
+                            for i, x in enumerate(keys[:depth + 1]))
+            if isinstance(k, int):
+                if not isinstance(node, list):
+                    raise ConfigError(where, "is not a list, so it cannot be indexed", source)
+                if not -len(node) <= k < len(node):
+                    raise ConfigError(where, f"index {k} is out of range ({len(node)} entries)", source)
+            elif not isinstance(node, dict):
+                raise ConfigError(where, "the parent is not a mapping", source)
+            if last:
+                node[k] = value
+            else:
+                if isinstance(k, str) and not isinstance(node.get(k), (dict, list)):
+                    node[k] = {}
+                node = node[k]
     return out

@@ -180,3 +180,18 @@ def test_yaml_roundtrip_of_preset_doc(tmp_path: Path) -> None:
     p = tmp_path / "c1.yaml"
     p.write_text(yaml.safe_dump(c1_doc()))
     assert load_config(p).name == "C1"
+
+
+def test_overrides_index_lists():
+    from mbs_pendulum.config import apply_overrides
+
+    doc = {"limiters": [{"restitution": 0.0}], "chain": {"lumped": {"B": [1.0, 2.0, 3.0]}}}
+    out = apply_overrides(doc, {"limiters[0].restitution": 0.5, "chain.lumped.B[2]": 9.0, "limiters.0.name": "x"})
+    assert out["limiters"][0] == {"restitution": 0.5, "name": "x"} and out["chain"]["lumped"]["B"] == [1.0, 2.0, 9.0]
+    assert doc["limiters"][0] == {"restitution": 0.0}  # the input is not changed
+    for bad, field in (("limiters[3].restitution", "limiters[3]"), ("chain.lumped[0]", "chain.lumped[0]"),
+                       ("limiters[x]", "limiters[x]")):
+        with pytest.raises(ConfigError) as ei:
+            apply_overrides(doc, {bad: 1.0})
+        assert ei.value.field == field
+    assert load_config("fig3_periodic", {"limiters[0].restitution": 0.3}).limiters[0].restitution == 0.3
