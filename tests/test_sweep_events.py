@@ -99,3 +99,12 @@ def test_cli_floquet(capsys):
     np.testing.assert_allclose(sorted(out["moduli"])[-4:], [0.29913, 0.29913, 0.49257, 0.49257], atol=1e-4)
     assert main(["floquet", "fig3_chaotic", "--transient", "5"]) == 2  # no periodic attractor: one line
     assert "no periodic attractor" in capsys.readouterr().err
+
+
+def test_sweep_of_a_limiter_parameter(tmp_path):
+    """Any config path is a sweep parameter, list entries included: the restitution of c1_stop."""
+    res = sweep("c1_stop", "limiters[0].restitution", 0.6, 0.8, 3, tmp_path, both_directions=False, workers=1,
+                transient_periods=10, samples=4)
+    recs = res["up"]
+    assert [r["value"] for r in recs] == pytest.approx([0.6, 0.7, 0.8])
+    assert all(r["failed"] is None and r["impacts_per_period"] > 0 for r in recs)
