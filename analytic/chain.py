@@ -124,6 +124,9 @@ class LumpedChain:
             K = K + Nu + Nu.T
         M = _vec(M)
         if M.size == n - 1 and n >= 3:
+            if K[0, n - 2] == 0.0:
+                raise ValueError(f"M has {n - 1} entries, so M{n} = M{n - 1} N1{n} / N1{n - 1} is derived, "
+                                 f"but N1{n - 1} = 0: give all {n} entries of M")
             M = np.append(M, M[-1] * K[0, n - 1] / K[0, n - 2])
         if M.size != n:
             raise ValueError(f"M has {M.size} entries, expected {n} (or {n - 1} with n >= 3)")

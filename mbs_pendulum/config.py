@@ -349,7 +349,10 @@ def _lumped(spec: LumpedSpec, g: float, source: str | None) -> LumpedChain:
     if len(spec.M) not in (n, n - 1) or (len(spec.M) == n - 1 and n < 3):
         raise ConfigError("chain.lumped.M", f"expected {n} entries (or {n - 1} for n >= 3, M_n derived)", source)
     N = {(int(k[0]), int(k[1])): f_in * v for k, v in given.items()}
-    L = LumpedChain.from_paper_set(np.array(spec.B) * f_in, N, np.array(spec.M) * f_m, gravity_mps2=g)
+    try:
+        L = LumpedChain.from_paper_set(np.array(spec.B) * f_in, N, np.array(spec.M) * f_m, gravity_mps2=g)
+    except ValueError as exc:
+        raise ConfigError("chain.lumped.M", str(exc), source) from None
     try:
         check_realisable(L)
     except RealisabilityError as exc:

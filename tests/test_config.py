@@ -195,3 +195,11 @@ def test_overrides_index_lists():
             apply_overrides(doc, {bad: 1.0})
         assert ei.value.field == field
     assert load_config("fig3_periodic", {"limiters[0].restitution": 0.3}).limiters[0].restitution == 0.3
+
+
+def test_derived_m3_needs_n12():
+    """M3 = M2 N13 / N12 is derived when M has n - 1 entries: N12 = 0 is a field-named error
+    (found by the fuzz test as a division by zero)."""
+    with pytest.raises(ConfigError) as ei:
+        load_config("c1", {"chain.lumped.N": {"12": 0.0, "13": 199.92, "23": 257.15}})
+    assert ei.value.field == "chain.lumped.M" and "N12 = 0" in str(ei.value)
