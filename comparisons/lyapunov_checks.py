@@ -9,7 +9,12 @@
    amplitudes (complex and real multiplier pairs);
 4. the phase exponent is 0 in every spectrum;
 5. monodromy through impacts and sliding (saltation matrices) against central differences
-   of the event-driven stroboscopic map (``fig3_periodic``, ``c1_stop``).
+   of the event-driven stroboscopic map (``fig3_periodic``, ``c1_stop``);
+6. the growth of one perturbation through impacts over many periods, variational +
+   saltation against central differences of the one-period map along the same reference
+   trajectory, from a start off the obstacle (``c1_stop``, ``fig3_chaotic``,
+   ``fig3_periodic``). (A two-trajectory run follows its own reference trajectory, which on
+   a chaotic attractor is another one after a while: another finite-time sample.)
 
     python comparisons/lyapunov_checks.py [--json] [--impacts 4000]
 """
@@ -30,7 +35,8 @@ from analytic.events import integrate_events  # noqa: E402
 from analytic.integrate import integrate  # noqa: E402
 from mbs_pendulum.analysis.bouncing_ball import BouncingBall  # noqa: E402
 from mbs_pendulum.analysis.hybrid import hybrid_monodromy  # noqa: E402
-from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum, two_trajectory_largest  # noqa: E402
+from mbs_pendulum.analysis.lyapunov import (  # noqa: E402
+    finite_difference_largest, lyapunov_spectrum, two_trajectory_largest)
 from mbs_pendulum.analysis.poincare import off_contact_start  # noqa: E402
 from mbs_pendulum.config import load_config  # noqa: E402
 from mbs_pendulum.limiter_spec import load_limited_config  # noqa: E402
@@ -101,6 +107,26 @@ def monodromy_checks() -> list[dict]:
     return rows
 
 
+def along_trajectory(periods: int) -> list[dict]:
+    """Growth of one perturbation through impacts: variational + saltation vs central
+    differences of the one-period event-driven map along the same reference trajectory."""
+    rows = []
+    v0 = np.ones(6) / math.sqrt(6)
+    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(1).standard_normal((6, 5))]))[0]
+    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
+    basis = np.eye(7)
+    basis[:6, :6] = Q
+    for name in ("c1_stop", "fig3_chaotic", "fig3_periodic"):
+        cfg, contacts, _ = load_limited_config(name)
+        t0, x = off_contact_start(cfg.model, contacts, cfg.x0, 50)
+        fd = finite_difference_largest(cfg.model, x, periods, 0, v0, t0=t0, contacts=contacts)
+        var = lyapunov_spectrum(cfg.model, x, periods=periods, t0=t0, contacts=contacts, basis=basis,
+                                h_max=0.001).column_exponents[0]
+        rows.append({"config": name, "periods": periods, "variational": float(var), "finite_differences": fd,
+                     "relative_difference": float((var - fd) / abs(fd))})
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
@@ -108,7 +134,8 @@ def main(argv=None) -> int:
     ap.add_argument("--impacts", type=int, default=4000, help="bouncing-ball impacts averaged")
     a = ap.parse_args(argv)
     report = {"smooth": smooth_checks(a.periods), "impacts": impact_sum_rule(a.periods),
-              "bouncing_ball": bouncing_ball(a.impacts), "monodromy": monodromy_checks()}
+              "bouncing_ball": bouncing_ball(a.impacts), "monodromy": monodromy_checks(),
+              "along_trajectory": along_trajectory(a.periods)}
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "lyapunov_checks.json").write_text(json.dumps(report, indent=2))
     if a.json:
@@ -127,6 +154,10 @@ def main(argv=None) -> int:
     for row in report["monodromy"]:
         print(f"5. monodromy {row['config']}: max |M - M_fd| {row['max_abs_difference']:.2g} "
               f"(max |M| {row['max_abs_entry']:.3g}); |mu| {np.round(row['multiplier_moduli'], 6).tolist()}")
+    for row in report["along_trajectory"]:
+        print(f"6. through impacts, {row['config']}, {row['periods']} periods: variational "
+              f"{row['variational']:.6g} vs finite differences {row['finite_differences']:.6g} 1/s "
+              f"(relative {row['relative_difference']:.1e})")
     print(f"wrote {OUT / 'lyapunov_checks.json'}")
     return 0
 

@@ -223,3 +223,25 @@ def test_window_starting_on_a_sliding_contact():
     live = mu[np.abs(mu) > 1e-8]
     assert live.size == 4
     assert finite.sum() == pytest.approx(float(np.sum(np.log(np.abs(live)))) / T, rel=2e-2)
+
+
+@pytest.mark.parametrize("name", ["c1_stop", "fig3_chaotic", "fig3_periodic"])
+def test_largest_exponent_against_finite_differences_along_the_trajectory(name):
+    """The growth of one perturbation through impacts (and sliding) by the variational
+    equations + saltation matrices against central differences of the event-driven
+    one-period map along the same reference trajectory, from a start off the obstacle
+    (on a sliding contact the map is only one-sided differentiable)."""
+    import math
+
+    from mbs_pendulum.analysis.lyapunov import finite_difference_largest
+
+    cfg, contacts, _ = load_limited_config(name)
+    t0, x = off_contact_start(cfg.model, contacts, cfg.x0, 50)
+    v0 = np.ones(6) / math.sqrt(6)
+    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(1).standard_normal((6, 5))]))[0]
+    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
+    basis = np.eye(7)
+    basis[:6, :6] = Q
+    fd = finite_difference_largest(cfg.model, x, 20, 0, v0, t0=t0, contacts=contacts)
+    r = lyapunov_spectrum(cfg.model, x, periods=20, t0=t0, contacts=contacts, basis=basis, h_max=0.001)
+    assert r.column_exponents[0] == pytest.approx(fd, rel=3e-3, abs=1e-4)

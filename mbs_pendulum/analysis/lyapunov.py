@@ -176,16 +176,28 @@ def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, tra
 
 def two_trajectory_largest(model: ChainModel, x0: np.ndarray, periods: int, transient_periods: int = 0,
                            d0: float = 1e-8, t0: float = 0.0, seed: int = 0, rtol: float = 1e-12,
-                           atol: float = 1e-14, v0: np.ndarray | None = None) -> float:
+                           atol: float = 1e-14, v0: np.ndarray | None = None,
+                           contacts: list | None = None) -> float:
     """Largest state-space exponent by two nearby trajectories (adaptive DOP853 of
-    ``analytic.integrate``), renormalised to d0 after every period (finite differences)."""
+    ``analytic.integrate``, or the event-driven ``analytic.events`` with ``contacts``),
+    renormalised to d0 after every period (finite differences: no tangent equations, no
+    saltation matrices). Through impacts the distance at a period end is spoiled when the
+    two trajectories straddle an impact there; averaged over many periods this is a small
+    bias, not a cross-check to many digits."""
     from analytic.integrate import integrate
+
+    def flow(y: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        if contacts:
+            from analytic.events import integrate_events
+
+            return integrate_events(model, contacts, y, grid, rtol, atol)[0].x[-1]
+        return integrate(model, y, grid, rtol, atol).x[-1]
 
     T = float(model.forcing.period_s)
     x = np.array(x0, float)
     t = t0
     if transient_periods:
-        x = integrate(model, x, np.array([t, t + transient_periods * T]), rtol, atol).x[-1]
+        x = flow(x, np.array([t, t + transient_periods * T]))
         t += transient_periods * T
     rng = np.random.default_rng(seed)
     v = rng.standard_normal(x.size) if v0 is None else np.asarray(v0, float)
@@ -193,12 +205,52 @@ def two_trajectory_largest(model: ChainModel, x0: np.ndarray, periods: int, tran
     acc = 0.0
     for _ in range(periods):
         grid = np.array([t, t + T])
-        x = integrate(model, x, grid, rtol, atol).x[-1]
-        y = integrate(model, y, grid, rtol, atol).x[-1]
+        x = flow(x, grid)
+        y = flow(y, grid)
         dist = np.linalg.norm(y - x)
         acc += math.log(dist / d0)
         y = x + (y - x) * (d0 / dist)
         t += T
+    return acc / (periods * T)
+
+
+def finite_difference_largest(model: ChainModel, x0: np.ndarray, periods: int, transient_periods: int = 0,
+                              v0: np.ndarray | None = None, d0: float = 1e-6, t0: float = 0.0,
+                              contacts: list | None = None, rtol: float = 1e-10, atol: float = 1e-12) -> float:
+    """Growth rate [1/s] of one perturbation v (v0, default all-equal) by central differences
+    of the one-period flow, v <- (P(x_k + d0 v) - P(x_k - d0 v)) / (2 d0), along the SAME
+    reference trajectory x_k as ``lyapunov_spectrum`` (one event-driven or DOP853 integration
+    with these tolerances, sampled at the period ends): no tangent equations, no saltation
+    matrices. With the same v0 as the first column of ``basis`` it reproduces
+    ``column_exponents[0]`` up to the integration and differencing errors; a two-trajectory
+    run instead follows its own reference, which on a chaotic attractor is a different
+    trajectory after a while (another finite-time sample)."""
+    from analytic.integrate import integrate
+
+    def flow(y: np.ndarray, grid: np.ndarray, rt: float, at: float) -> np.ndarray:
+        if contacts:
+            from analytic.events import integrate_events
+
+            return integrate_events(model, contacts, y, grid, rt, at)[0].x
+        return integrate(model, y, grid, rt, at).x
+
+    T = float(model.forcing.period_s)
+    n2 = 2 * model.n_links
+    x = np.array(x0, float)[:n2]
+    if transient_periods:
+        x = flow(x, np.array([t0, t0 + transient_periods * T]), rtol, atol)[-1][:n2]
+    ts = t0 + transient_periods * T + T * np.arange(periods + 1)
+    ref = flow(x, ts, rtol, atol)
+    v = np.ones(n2) if v0 is None else np.asarray(v0, float)[:n2]
+    v = v / np.linalg.norm(v)
+    acc = 0.0
+    for k in range(periods):
+        grid = ts[k:k + 2]
+        d = (flow(ref[k][:n2] + d0 * v, grid, 0.01 * rtol, 0.01 * atol)[-1]
+             - flow(ref[k][:n2] - d0 * v, grid, 0.01 * rtol, 0.01 * atol)[-1])[:n2]
+        g = np.linalg.norm(d)
+        acc += math.log(g / (2.0 * d0))
+        v = d / g
     return acc / (periods * T)
 
 
