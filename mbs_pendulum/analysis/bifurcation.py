@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from mbs_pendulum.executors import map_tasks
+from mbs_pendulum.jsonl import read_jsonl
 
 SWEEP_META = "sweep.json"
 BIFURCATIONS = "bifurcations.json"
@@ -62,15 +63,7 @@ def _build(doc: dict, base: str | None, source: str | None, param: str, value: f
 
 def read_records(path: Path) -> list[dict]:
     """The complete JSON lines of a branch file (a torn last line is ignored)."""
-    out = []
-    if not path.is_file():
-        return out
-    for line in path.read_text().splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            break
-    return out
+    return read_jsonl(path)
 
 
 def run_branch(doc: dict, base: str | None, source: str | None, param: str, branch: Branch, out_dir: str,

@@ -108,6 +108,17 @@ def _aug_deriv(t, x, Phi, p, work, dx, dPhi, n2, d, G, act, beta):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _rk4_stage(x, Phi, kx, kP, c, xt, Pt):
+    """xt = x + c kx, Pt = Phi + c kP (an RK4 stage point)."""
+    for i in range(x.size):
+        xt[i] = x[i] + c * kx[i]
+    d = Phi.shape[0]
+    for i in range(d):
+        for k in range(d):
+            Pt[i, k] = Phi[i, k] + c * kP[i, k]
+
+
+@nb.njit(cache=True, error_model="numpy")
 def _rk4_segment(a, b, nsteps, x, Phi, p, work, G, act, beta):
     """Advance (x, Phi) from a to b in nsteps RK4 steps in place; return integral of tr J."""
     n2 = x.size
@@ -121,23 +132,11 @@ def _rk4_segment(a, b, nsteps, x, Phi, p, work, G, act, beta):
     for s in range(nsteps):
         t = a + s * h
         tr1 = _aug_deriv(t, x, Phi, p, work, k1, P1, n2, d, G, act, beta)
-        for i in range(n2):
-            xt[i] = x[i] + 0.5 * h * k1[i]
-        for i in range(d):
-            for k in range(d):
-                Pt[i, k] = Phi[i, k] + 0.5 * h * P1[i, k]
+        _rk4_stage(x, Phi, k1, P1, 0.5 * h, xt, Pt)
         tr2 = _aug_deriv(t + 0.5 * h, xt, Pt, p, work, k2, P2, n2, d, G, act, beta)
-        for i in range(n2):
-            xt[i] = x[i] + 0.5 * h * k2[i]
-        for i in range(d):
-            for k in range(d):
-                Pt[i, k] = Phi[i, k] + 0.5 * h * P2[i, k]
+        _rk4_stage(x, Phi, k2, P2, 0.5 * h, xt, Pt)
         tr3 = _aug_deriv(t + 0.5 * h, xt, Pt, p, work, k3, P3, n2, d, G, act, beta)
-        for i in range(n2):
-            xt[i] = x[i] + h * k3[i]
-        for i in range(d):
-            for k in range(d):
-                Pt[i, k] = Phi[i, k] + h * P3[i, k]
+        _rk4_stage(x, Phi, k3, P3, h, xt, Pt)
         tr4 = _aug_deriv(t + h, xt, Pt, p, work, k4, P4, n2, d, G, act, beta)
         for i in range(n2):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])

@@ -54,14 +54,10 @@ def fit_start(structure, runs: list[RunData], optimizer: str, max_iterations: in
 
 
 def read_log(path: Path) -> list[dict]:
-    out = []
-    if path.is_file():
-        for line in path.read_text().splitlines():
-            try:
-                out.append(json.loads(line))
-            except json.JSONDecodeError:
-                break
-    return out
+    """The finished starts of OUT/multistart.jsonl."""
+    from mbs_pendulum.jsonl import read_jsonl
+
+    return read_jsonl(path)
 
 
 def run_multistart(structure, runs: list[RunData], optimizer: str, max_iterations: int, estimate_ic: bool,
