@@ -245,3 +245,35 @@ def test_largest_exponent_against_finite_differences_along_the_trajectory(name):
     fd = finite_difference_largest(cfg.model, x, 20, 0, v0, t0=t0, contacts=contacts)
     r = lyapunov_spectrum(cfg.model, x, periods=20, t0=t0, contacts=contacts, basis=basis, h_max=0.001)
     assert r.column_exponents[0] == pytest.approx(fd, rel=3e-3, abs=1e-4)
+
+
+def test_saltation_determinant_for_random_impacts():
+    """det S = e^2 for a single-contact Newton impact at any state of the triple pendulum,
+    for angle stops and point-on-line contacts alike (the velocity map has det -e, the
+    rank-one term multiplies it by v_n+ / v_n- = -e); e = 0 loses exactly one direction."""
+    from analytic.events import EventRecord, impact_map, mass_matrix_p
+    from analytic.limiters import point_line
+    from tests.conftest import c1_lumped
+    from analytic import physical_from_lumped
+
+    model = c1_model(0.5)
+    ell = physical_from_lumped(c1_lumped(), last_length_m=0.2).length_m
+    rng = np.random.default_rng(3)
+    p = model.packed(0.7)
+    for trial in range(40):
+        e = float(rng.uniform(0.0, 1.0)) if trial % 5 else 0.0
+        c = (angle_stop(3, "max", 0.3, e, joint=2) if trial % 2 else
+             point_line(ell, 3, 0.2, [0.3, 1.0], -0.5, e))
+        psi = rng.uniform(-1.0, 1.0, 3)
+        v = rng.uniform(-2.0, 2.0, 3)
+        J = c.jacobian(psi)
+        if J @ v > -0.05:
+            v -= (J @ v + 0.5) * J / (J @ J)  # approach the obstacle
+        M = mass_matrix_p(p, psi)
+        vp, L = impact_map(M, J[None, :], v, np.array([e]))
+        rec = EventRecord(0.3, "impact", 0, np.concatenate([psi, v]), np.concatenate([psi, vp]), (), (), (0,), 0.7)
+        S = event_saltation(p, pack([c], 3), np.array([e]), rec)
+        if e > 0:
+            assert np.linalg.det(S) == pytest.approx(e * e, rel=1e-6, abs=1e-12)
+        else:
+            assert rank_loss(S) == 1
