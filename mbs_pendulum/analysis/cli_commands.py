@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -35,10 +36,18 @@ def cmd_lyapunov(args: argparse.Namespace) -> int:
     if not hasattr(cfg.model.forcing, "period_s"):
         raise MbsPendulumError(f"{cfg.source}: forcing.type: a periodic forcing (square or sine) is needed")
     t = time.perf_counter()
+    every = max(1, args.periods // 10)
+
+    def show(k: int, running: np.ndarray) -> None:
+        if not args.quiet and (k % every == 0 or k == args.periods):
+            lam = np.sort(running)[::-1]
+            print(f"period {k:6d}/{args.periods}  {time.perf_counter() - t:7.1f} s  running: "
+                  + ", ".join(f"{v:.4g}" for v in lam), file=sys.stderr, flush=True)
+
     try:
         res = lyapunov_spectrum(cfg.model, cfg.x0, periods=args.periods, transient_periods=args.transient,
                                 h_max=args.h_max, phase=not args.no_phase, contacts=cfg.limiters or None,
-                                rtol=cfg.rtol, atol=cfg.atol)
+                                rtol=cfg.rtol, atol=cfg.atol, progress=show)
     except (ValueError, FloatingPointError, IntegrationError) as exc:
         raise MbsPendulumError(f"{cfg.source}: {exc}") from None
     wall = time.perf_counter() - t
@@ -60,7 +69,7 @@ def cmd_lyapunov(args: argparse.Namespace) -> int:
         if cfg.limiters:
             print(f"  {res.impacts} impacts, {res.sticks} starts of permanent contact, {res.detachments} "
                   f"detachments; mean log|det S| {res.mean_log_det_saltation:.6g} [1/s] over the "
-                  f"{res.impacts - res.singular_events} regular saltations, {res.singular_events} singular "
+                  f"{res.regular_events} regular saltations; {res.singular_events} singular maps "
                   f"({int(np.isneginf(res.exponents).sum())} exponents -inf)")
         for f in files:
             print(f"  wrote {f}")
@@ -75,6 +84,7 @@ def add_lyapunov_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--h-max", type=float, default=0.003, help="RK4 step [s] (default 0.003)")
     p.add_argument("--no-phase", action="store_true", help="state exponents only (2n, no phase direction)")
     p.add_argument("--json", action="store_true", help="print one JSON object (-inf as \"-inf\")")
+    p.add_argument("--quiet", action="store_true", help="no progress lines (stderr)")
     p.add_argument("--out", default=None, help="folder for lyapunov.json and the running-estimate plot")
     p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     p.set_defaults(func=cmd_lyapunov)

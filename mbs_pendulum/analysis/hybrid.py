@@ -50,6 +50,7 @@ class TangentSpan:
     sticks: int
     detachments: int
     singular_events: int
+    regular_events: int
     samples: np.ndarray
     log: EventLog
     records: list[EventRecord] = field(default_factory=list)
@@ -99,6 +100,7 @@ def propagate(model: ChainModel, contacts: list[Contact], x0: np.ndarray, t0: fl
         state["t"] = b
 
     log_det = 0.0
+    regular = 0
     ie = 0
     for k in range(periods):
         b = float(grid[k + 1])
@@ -114,8 +116,9 @@ def propagate(model: ChainModel, contacts: list[Contact], x0: np.ndarray, t0: fl
                 singular += 1
                 if accumulator is not None:
                     accumulator.collapse(Phi, r)
-            else:
+            elif rec.kind in ("impact", "unresolved"):
                 log_det += math.log(abs(np.linalg.det(S)))
+                regular += 1
             x[:] = rec.y_plus[:n2]
             active = np.array(sorted(rec.active_plus), dtype=np.int64)
             last_event_t = rec.t
@@ -127,7 +130,8 @@ def propagate(model: ChainModel, contacts: list[Contact], x0: np.ndarray, t0: fl
         if on_period is not None:
             on_period(k, Phi)
     return TangentSpan(x.copy(), float(grid[-1]), state["div"], log_det, len(log.impacts),
-                       len(log.of_kind("stick")), len(log.of_kind("detach")), singular, traj.x, log, records)
+                       len(log.of_kind("stick")), len(log.of_kind("detach")), singular, regular, traj.x, log,
+                       records)
 
 
 def hybrid_monodromy(model: ChainModel, contacts: list[Contact], x: np.ndarray, t0: float = 0.0, k: int = 1,

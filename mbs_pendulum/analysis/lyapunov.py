@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -62,6 +63,7 @@ class LyapunovResult:
     sticks: int = 0
     detachments: int = 0
     singular_events: int = 0
+    regular_events: int = 0
     #: largest |R_kk| / |Phi_k| of a column marked lost (~1e-16 for an exact collapse)
     collapse_residual: float = 0.0
 
@@ -75,7 +77,7 @@ class LyapunovResult:
             "mean_divergence": self.mean_divergence,
             "mean_log_det_saltation": self.mean_log_det_saltation,
             "events": {"impacts": self.impacts, "sticks": self.sticks, "detachments": self.detachments,
-                       "singular_saltations": self.singular_events},
+                       "singular_saltations": self.singular_events, "regular_saltations": self.regular_events},
             "h_max_s": self.h_max_s,
             "phase_direction": self.phase,
             "kaplan_yorke_dimension": kaplan_yorke(self.exponents),
@@ -105,7 +107,8 @@ def kaplan_yorke(exponents: np.ndarray) -> float:
 def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, transient_periods: int = 0,
                       t0: float = 0.0, h_max: float = 0.003, phase: bool = True,
                       contacts: list | None = None, basis: np.ndarray | None = None,
-                      settings=None, rtol: float = 1e-10, atol: float = 1e-12) -> LyapunovResult:
+                      settings=None, rtol: float = 1e-10, atol: float = 1e-12,
+                      progress: Callable[[int, np.ndarray], None] | None = None) -> LyapunovResult:
     """The Lyapunov spectrum of the forced chain from x0 at t0.
 
     RK4 with steps of at most ``h_max`` [s] (the chain's fastest mode needs ~3 ms for
@@ -115,7 +118,8 @@ def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, tra
     trajectory is the event-driven one (``rtol``, ``atol``, ``settings`` of
     ``analytic.events``) and the perturbations cross every impact by its saltation matrix
     (module docstring). ``basis``: the initial orthonormal perturbation basis (d x d,
-    default identity).
+    default identity). ``progress(k, running_k)`` is called after each averaged period
+    (running_k: the per-column running estimates [1/s]).
     """
     check_model(model)
     n2 = 2 * model.n_links
@@ -142,6 +146,8 @@ def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, tra
             acc.reorthonormalise(Phi_k)
             times[k] = (k + 1) * T
             running[k] = acc.exponents(times[k])
+            if progress is not None:
+                progress(k + 1, running[k])
 
         span = propagate(model, contacts, x, t_start, periods, Phi, h_max, acc, on_period, rtol, atol, settings)
         x, div, extra = span.x, span.divergence_integral, span
@@ -161,6 +167,8 @@ def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, tra
             acc.reorthonormalise(Phi)
             times[k] = prop.t - t_start
             running[k] = acc.exponents(times[k])
+            if progress is not None:
+                progress(k + 1, running[k])
         extra = None
     span_s = periods * T
     lam = acc.exponents(span_s)
@@ -170,7 +178,7 @@ def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, tra
     if extra is not None:
         res.mean_log_det_saltation = extra.log_det_sum / span_s
         res.impacts, res.sticks, res.detachments = extra.impacts, extra.sticks, extra.detachments
-        res.singular_events = extra.singular_events
+        res.singular_events, res.regular_events = extra.singular_events, extra.regular_events
     return res
 
 
