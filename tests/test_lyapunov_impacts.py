@@ -277,3 +277,62 @@ def test_saltation_determinant_for_random_impacts():
             assert np.linalg.det(S) == pytest.approx(e * e, rel=1e-6, abs=1e-12)
         else:
             assert rank_loss(S) == 1
+
+
+def test_square_wave_switches_while_sliding():
+    """The chain slides on the barrier for good under a 0.3 Hz square wave: every switch of
+    the torque falls in permanent contact. From a tangent initial vector the growth (the
+    constrained tangent dynamics; the switch saltation acts on the phase column only, see
+    the next test) matches central differences of the one-period map."""
+
+    from mbs_pendulum.analysis.lyapunov import finite_difference_largest
+    from mbs_pendulum.analysis.saltation import constraint_projector
+
+    cfg, contacts, _ = load_limited_config("fig3_periodic", {"forcing": {"type": "square", "amplitude_nm": 1.2,
+                                                                          "frequency_hz": 0.3}})
+    T = cfg.model.forcing.period_s
+    t0 = 40.1 * T
+    tr, log = integrate_events(cfg.model, contacts, cfg.x0, np.array([0.0, t0, t0 + 10 * T]))
+    assert not [e for e in log.events if e.t > t0 and e.kind in ("impact", "detach")]  # sliding throughout
+    x = tr.x[1]
+    P = constraint_projector(cfg.model.packed(0.0), pack(contacts, 3), [0], x, phase=False)
+    v0 = P @ np.ones(6)
+    v0 /= np.linalg.norm(v0)
+    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(1).standard_normal((6, 5))]))[0]
+    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
+    basis = np.eye(7)
+    basis[:6, :6] = Q
+    fd = finite_difference_largest(cfg.model, x, 10, 0, v0, t0=t0, contacts=contacts)
+    r = lyapunov_spectrum(cfg.model, x, periods=10, t0=t0, contacts=contacts, basis=basis)
+    assert r.column_exponents[0] == pytest.approx(fd, rel=1e-3)
+    assert np.sum(np.isneginf(r.exponents)) == 2
+
+
+def test_phase_column_while_sliding_through_switches():
+    """The forcing-phase column over one period of permanent sliding with two square-wave
+    switches (the switch saltation of the constrained field) against central differences
+    of the phase-shifted forcing."""
+    from analytic.dynamics import ChainModel
+    from analytic.forcing import SquareWave
+    from mbs_pendulum.analysis.hybrid import propagate
+
+    cfg, contacts, _ = load_limited_config("fig3_periodic", {"forcing": {"type": "square", "amplitude_nm": 1.2,
+                                                                          "frequency_hz": 0.3}})
+    model = cfg.model
+    T = model.forcing.period_s
+    t0 = 40.1 * T
+    x = integrate_events(model, contacts, cfg.x0, np.array([0.0, t0]))[0].x[-1]
+    Phi = np.eye(7)
+    span = propagate(model, contacts, x, t0, 1, Phi, h_max=0.0005)
+    assert span.impacts == 0 and span.detachments == 0
+    f = model.forcing
+
+    def end(shift):
+        m = ChainModel(model.lumped, model.resistance,
+                       SquareWave(f.amplitude_nm, f.omega_rad_s, f.phase_rad + f.omega_rad_s * shift, f.duty))
+        return integrate_events(m, contacts, x, np.array([t0, t0 + T]), 1e-12, 1e-14)[0].x[-1]
+
+    dt = 1e-6
+    col = (end(dt) - end(-dt)) / (2 * dt)
+    assert np.abs(col).max() > 0.1  # the switches matter
+    np.testing.assert_allclose(Phi[:6, 6], col, atol=1e-4 * np.abs(col).max())
