@@ -336,3 +336,30 @@ def test_phase_column_while_sliding_through_switches():
     col = (end(dt) - end(-dt)) / (2 * dt)
     assert np.abs(col).max() > 0.1  # the switches matter
     np.testing.assert_allclose(Phi[:6, 6], col, atol=1e-4 * np.abs(col).max())
+
+
+@pytest.mark.parametrize("name", ["fig3_chaotic", "fig3_periodic"])
+def test_phase_column_through_plastic_impacts_and_sliding(name):
+    """Sine forcing (f_t from the closed form), plastic impacts, contact onsets and
+    detachments over two periods: the phase column against the phase-shifted forcing."""
+    from analytic.dynamics import ChainModel
+    from analytic.forcing import SineForcing
+    from mbs_pendulum.analysis.hybrid import propagate
+
+    cfg, contacts, _ = load_limited_config(name)
+    model = cfg.model
+    T = model.forcing.period_s
+    t0, x = off_contact_start(model, contacts, cfg.x0, 30)
+    Phi = np.eye(7)
+    span = propagate(model, contacts, x, t0, 2, Phi, h_max=0.0005)
+    assert span.impacts >= 1 and span.sticks >= 1
+    f = model.forcing
+
+    def end(shift):
+        m = ChainModel(model.lumped, model.resistance,
+                       SineForcing(f.amplitude_nm, f.omega_rad_s, f.phase_rad + f.omega_rad_s * shift))
+        return integrate_events(m, contacts, x, np.array([t0, t0 + 2 * T]), 1e-12, 1e-14)[0].x[-1]
+
+    dt = 1e-6
+    col = (end(dt) - end(-dt)) / (2 * dt)
+    np.testing.assert_allclose(Phi[:6, 6], col, atol=1e-4 * np.abs(col).max())
