@@ -363,3 +363,32 @@ def test_phase_column_through_plastic_impacts_and_sliding(name):
     dt = 1e-6
     col = (end(dt) - end(-dt)) / (2 * dt)
     np.testing.assert_allclose(Phi[:6, 6], col, atol=1e-4 * np.abs(col).max())
+
+
+@pytest.mark.parametrize("name", ["fig3_periodic", "c1"])
+def test_lyapunov_checkpoint_and_resume(name, tmp_path):
+    """Chunks of periods with a checkpoint after each: an interrupted run resumed from the
+    checkpoint gives the uninterrupted run's spectrum; the chunk size does not change it."""
+    from mbs_pendulum.config import load_config
+
+    cfg = load_config(name)
+    contacts = cfg.limiters or None
+    kw = dict(periods=12, transient_periods=5, contacts=contacts, chunk_periods=4)
+    ref = lyapunov_spectrum(cfg.model, cfg.x0, **kw)
+    ck = tmp_path / "ly.npz"
+
+    def stop_at_9(k, running):
+        if k == 9:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        lyapunov_spectrum(cfg.model, cfg.x0, checkpoint=ck, progress=stop_at_9, **kw)
+    seen = []
+    res = lyapunov_spectrum(cfg.model, cfg.x0, checkpoint=ck, resume=True, progress=lambda k, r: seen.append(k), **kw)
+    assert seen[0] == 9  # continued from the checkpoint after period 8, not restarted
+    np.testing.assert_allclose(res.exponents, ref.exponents, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(res.running, ref.running, rtol=1e-12, atol=1e-14)
+    one = lyapunov_spectrum(cfg.model, cfg.x0, **{**kw, "chunk_periods": 100})
+    np.testing.assert_allclose(one.exponents, ref.exponents, rtol=1e-5, atol=1e-7)
+    with pytest.raises(ValueError, match="another run"):
+        lyapunov_spectrum(cfg.model, cfg.x0, checkpoint=ck, resume=True, **{**kw, "periods": 13})

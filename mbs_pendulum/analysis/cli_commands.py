@@ -44,10 +44,17 @@ def cmd_lyapunov(args: argparse.Namespace) -> int:
             print(f"period {k:6d}/{args.periods}  {time.perf_counter() - t:7.1f} s  running: "
                   + ", ".join(f"{v:.4g}" for v in lam), file=sys.stderr, flush=True)
 
+    ckpt = None
+    if args.out:
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        ckpt = Path(args.out) / "lyapunov_checkpoint.npz"
+    elif args.resume:
+        raise MbsPendulumError("--resume needs --out DIR (the checkpoint is DIR/lyapunov_checkpoint.npz)")
     try:
         res = lyapunov_spectrum(cfg.model, cfg.x0, periods=args.periods, transient_periods=args.transient,
                                 h_max=args.h_max, phase=not args.no_phase, contacts=cfg.limiters or None,
-                                rtol=cfg.rtol, atol=cfg.atol, progress=show)
+                                rtol=cfg.rtol, atol=cfg.atol, progress=show, checkpoint=ckpt,
+                                resume=args.resume)
     except (ValueError, FloatingPointError, IntegrationError) as exc:
         raise MbsPendulumError(f"{cfg.source}: {exc}") from None
     wall = time.perf_counter() - t
@@ -85,7 +92,9 @@ def add_lyapunov_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--no-phase", action="store_true", help="state exponents only (2n, no phase direction)")
     p.add_argument("--json", action="store_true", help="print one JSON object (-inf as \"-inf\")")
     p.add_argument("--quiet", action="store_true", help="no progress lines (stderr)")
-    p.add_argument("--out", default=None, help="folder for lyapunov.json and the running-estimate plot")
+    p.add_argument("--out", default=None, help="folder for lyapunov.json, the running-estimate plot and a "
+                                               "checkpoint written every 100 periods")
+    p.add_argument("--resume", action="store_true", help="continue from DIR/lyapunov_checkpoint.npz")
     p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     p.set_defaults(func=cmd_lyapunov)
     return p

@@ -54,16 +54,21 @@ class TangentSpan:
     samples: np.ndarray
     log: EventLog
     records: list[EventRecord] = field(default_factory=list)
+    #: the link-1 torque of the last forcing segment (continues the switch saltation)
+    tau_end: float = math.nan
 
 
 def propagate(model: ChainModel, contacts: list[Contact], x0: np.ndarray, t0: float, periods: int,
               Phi: np.ndarray, h_max: float = 0.003, accumulator: QRAccumulator | None = None,
               on_period: Callable[[int, np.ndarray], None] | None = None, rtol: float = 1e-10,
-              atol: float = 1e-12, settings: EventSettings | None = None) -> TangentSpan:
+              atol: float = 1e-12, settings: EventSettings | None = None, tau_prev: float = math.nan,
+              project_start: bool = True) -> TangentSpan:
     """Carry Phi (d x d, d = 2n or 2n + 1 with the phase) in place along the trajectory from
     x0 at t0 over ``periods`` forcing periods; ``on_period(k, Phi)`` is called at each period
     end (re-orthonormalise there). Without an accumulator singular saltations just multiply
-    (a monodromy matrix keeps its rank loss)."""
+    (a monodromy matrix keeps its rank loss). A continuation of an earlier span passes its
+    ``tau_end`` as ``tau_prev`` (a switch exactly at t0 then gets its saltation) and
+    ``project_start=False`` (its basis is already on the contact manifold)."""
     check_model(model)
     s = settings or EventSettings()
     n = model.n_links
@@ -82,9 +87,9 @@ def propagate(model: ChainModel, contacts: list[Contact], x0: np.ndarray, t0: fl
     x = np.array(start.y_plus[:n2], float)
     active = np.array(sorted(start.active_plus), dtype=np.int64)
     events = [r for r in records[1:]]
-    state = {"t": float(t0), "tau": math.nan, "div": 0.0}
+    state = {"t": float(t0), "tau": float(tau_prev), "div": 0.0}
     singular = 0
-    if active.size:  # a start on a sliding contact: the off-manifold directions are lost at once
+    if active.size and project_start:  # a start on a sliding contact: off-manifold directions are lost
         P = constraint_projector(p, G, active, x, phase=(d > n2))
         Phi[:] = P @ Phi
         singular += 1
@@ -129,9 +134,9 @@ def propagate(model: ChainModel, contacts: list[Contact], x0: np.ndarray, t0: fl
             raise FloatingPointError(f"non-finite tangent state in period {k}")
         if on_period is not None:
             on_period(k, Phi)
-    return TangentSpan(x.copy(), float(grid[-1]), state["div"], log_det, len(log.impacts),
-                       len(log.of_kind("stick")), len(log.of_kind("detach")), singular, regular, traj.x, log,
-                       records)
+    onsets = len(log.of_kind("stick")) - (1 if start.active_plus else 0)  # not the initial settle
+    return TangentSpan(x.copy(), float(grid[-1]), state["div"], log_det, len(log.impacts), onsets,
+                       len(log.of_kind("detach")), singular, regular, traj.x, log, records, state["tau"])
 
 
 def hybrid_monodromy(model: ChainModel, contacts: list[Contact], x: np.ndarray, t0: float = 0.0, k: int = 1,

@@ -24,8 +24,10 @@ Limitations: no optional effects (``chain_jacobian`` does not include them), no 
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -104,11 +106,36 @@ def kaplan_yorke(exponents: np.ndarray) -> float:
     return float(j + 1 + c[j] / abs(lam[j + 1]))
 
 
+def _save_checkpoint(path: Path, meta: dict, st: dict, acc: QRAccumulator, Phi: np.ndarray,
+                     running: np.ndarray, times: np.ndarray) -> None:
+    k = st["k"]
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, meta=np.array(json.dumps(meta)), scalars=np.array(json.dumps({x: v for x, v in st.items()
+                                                                                 if x != "x"})),
+             x=st["x"], Phi=Phi, sums=acc.sums, lost=acc.lost, running=running[:k], times=times[:k],
+             worst=np.array(acc.worst_collapse))
+    tmp.replace(path)
+
+
+def _load_checkpoint(path: Path, meta: dict) -> dict | None:
+    if not path.is_file():
+        return None
+    with np.load(path) as z:
+        if json.loads(str(z["meta"])) != meta:
+            raise ValueError(f"{path} belongs to another run (config, periods, transient, t0, h_max, phase or "
+                             "x0 differ); remove it or use another --out folder")
+        out = {key: z[key].copy() for key in ("x", "Phi", "sums", "lost", "running", "times", "worst")}
+        out["scalars"] = json.loads(str(z["scalars"]))
+    return out
+
+
 def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, transient_periods: int = 0,
                       t0: float = 0.0, h_max: float = 0.003, phase: bool = True,
                       contacts: list | None = None, basis: np.ndarray | None = None,
                       settings=None, rtol: float = 1e-10, atol: float = 1e-12,
-                      progress: Callable[[int, np.ndarray], None] | None = None) -> LyapunovResult:
+                      progress: Callable[[int, np.ndarray], None] | None = None,
+                      checkpoint: str | Path | None = None, resume: bool = False,
+                      chunk_periods: int = 100) -> LyapunovResult:
     """The Lyapunov spectrum of the forced chain from x0 at t0.
 
     RK4 with steps of at most ``h_max`` [s] (the chain's fastest mode needs ~3 ms for
@@ -120,6 +147,10 @@ def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, tra
     (module docstring). ``basis``: the initial orthonormal perturbation basis (d x d,
     default identity). ``progress(k, running_k)`` is called after each averaged period
     (running_k: the per-column running estimates [1/s]).
+
+    The averaged periods run in chunks of ``chunk_periods``; with ``checkpoint`` (a .npz
+    path) the state (x, Phi, the QR sums, lost columns, running estimates, event counts) is
+    written after each chunk, and ``resume`` continues from it (same settings required).
     """
     check_model(model)
     n2 = 2 * model.n_links
@@ -130,55 +161,79 @@ def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, tra
     acc = QRAccumulator(d, keep_last=1 if phase else 0)
     running = np.empty((periods, d))
     times = np.empty(periods)
-    if contacts:
-        from analytic.events import integrate_events
-
-        from .hybrid import propagate
-
-        t_start = t0 + transient_periods * T
-        if transient_periods:
-            tr, _ = integrate_events(model, contacts, x, np.array([t0, t_start]), rtol, atol, settings)
-            x = tr.x[-1][:n2].copy()
-        if basis is not None:
-            Phi[:] = np.asarray(basis, float)
-
-        def on_period(k: int, Phi_k: np.ndarray) -> None:
-            acc.reorthonormalise(Phi_k)
-            times[k] = (k + 1) * T
-            running[k] = acc.exponents(times[k])
-            if progress is not None:
-                progress(k + 1, running[k])
-
-        span = propagate(model, contacts, x, t_start, periods, Phi, h_max, acc, on_period, rtol, atol, settings)
-        x, div, extra = span.x, span.divergence_integral, span
+    ckpt = Path(checkpoint) if checkpoint else None
+    meta = {"periods": int(periods), "transient_periods": int(transient_periods), "t0": float(t0),
+            "h_max": float(h_max), "phase": bool(phase), "n_contacts": len(contacts or []),
+            "x0": [float(v) for v in x], "rtol": float(rtol), "atol": float(atol)}
+    st = {"k": 0, "t": t0 + transient_periods * T, "tau": math.nan, "div": 0.0, "log_det": 0.0, "impacts": 0,
+          "sticks": 0, "detachments": 0, "singular": 0, "regular": 0}
+    loaded = _load_checkpoint(ckpt, meta) if (ckpt and resume) else None
+    prop = None if contacts else Propagator(model, t0, h_max, phase)
+    if loaded is not None:
+        st.update(loaded["scalars"])
+        x = loaded["x"]
+        Phi[:] = loaded["Phi"]
+        acc.sums[:], acc.lost[:] = loaded["sums"], loaded["lost"]
+        acc.worst_collapse = float(loaded["worst"])
+        running[:st["k"]], times[:st["k"]] = loaded["running"], loaded["times"]
+        if prop is not None:
+            prop.t, prop.tau_prev = st["t"], st["tau"]
     else:
-        prop = Propagator(model, t0, h_max, phase)
-        for _ in range(transient_periods):
-            prop.advance(x, Phi)
-            Phi[:] = np.eye(d)
+        if contacts and transient_periods:
+            from analytic.events import integrate_events
+
+            tr, _ = integrate_events(model, contacts, x, np.array([t0, st["t"]]), rtol, atol, settings)
+            x = tr.x[-1][:n2].copy()
+        elif prop is not None:
+            for _ in range(transient_periods):
+                prop.advance(x, Phi)
+                Phi[:] = np.eye(d)
         if basis is not None:
             Phi[:] = np.asarray(basis, float)
-        div = 0.0
-        t_start = prop.t
-        for k in range(periods):
-            div += prop.advance(x, Phi)
-            if not np.all(np.isfinite(x)) or not np.all(np.isfinite(Phi)):
-                raise FloatingPointError(f"non-finite state in period {k}")
-            acc.reorthonormalise(Phi)
-            times[k] = prop.t - t_start
-            running[k] = acc.exponents(times[k])
-            if progress is not None:
-                progress(k + 1, running[k])
-        extra = None
+    st["x"] = x
+
+    def period_done(k: int, Phi_k: np.ndarray) -> None:
+        acc.reorthonormalise(Phi_k)
+        times[k] = (k + 1) * T
+        running[k] = acc.exponents(times[k])
+        if progress is not None:
+            progress(k + 1, running[k])
+
+    while st["k"] < periods:
+        k0 = st["k"]
+        m = min(max(int(chunk_periods), 1), periods - k0)
+        if contacts:
+            from .hybrid import propagate
+
+            span = propagate(model, contacts, st["x"], st["t"], m, Phi, h_max, acc,
+                             lambda j, P: period_done(k0 + j, P), rtol, atol, settings, tau_prev=st["tau"],
+                             project_start=(k0 == 0))
+            st["x"], st["tau"] = span.x, span.tau_end
+            st["div"] += span.divergence_integral
+            st["log_det"] += span.log_det_sum
+            for key, v in (("impacts", span.impacts), ("sticks", span.sticks), ("detachments", span.detachments),
+                           ("singular", span.singular_events), ("regular", span.regular_events)):
+                st[key] += v
+        else:
+            for j in range(m):
+                st["div"] += prop.advance(st["x"], Phi)
+                if not np.all(np.isfinite(st["x"])) or not np.all(np.isfinite(Phi)):
+                    raise FloatingPointError(f"non-finite state in period {k0 + j}")
+                period_done(k0 + j, Phi)
+            st["tau"] = prop.tau_prev
+        st["k"] = k0 + m
+        st["t"] += m * T
+        if ckpt is not None:
+            _save_checkpoint(ckpt, meta, st, acc, Phi, running, times)
     span_s = periods * T
     lam = acc.exponents(span_s)
     order = np.argsort(-lam, kind="stable")
-    res = LyapunovResult(lam[order], running[:, order], times, div / span_s, periods, transient_periods,
-                         T, h_max, phase, x, lam.copy(), collapse_residual=acc.worst_collapse)
-    if extra is not None:
-        res.mean_log_det_saltation = extra.log_det_sum / span_s
-        res.impacts, res.sticks, res.detachments = extra.impacts, extra.sticks, extra.detachments
-        res.singular_events, res.regular_events = extra.singular_events, extra.regular_events
+    res = LyapunovResult(lam[order], running[:, order], times, st["div"] / span_s, periods, transient_periods,
+                         T, h_max, phase, st["x"], lam.copy(), collapse_residual=acc.worst_collapse)
+    if contacts:
+        res.mean_log_det_saltation = st["log_det"] / span_s
+        res.impacts, res.sticks, res.detachments = st["impacts"], st["sticks"], st["detachments"]
+        res.singular_events, res.regular_events = st["singular"], st["regular"]
     return res
 
 
