@@ -166,3 +166,38 @@ def test_whirling_pendulum_steps_follow_the_rotation():
     fd = np.column_stack([(end(x0 + h * e) - end(x0 - h * e)) / (2 * h) for e in np.eye(2)])
     assert np.abs(Phi - fd).max() <= 1e-6 * np.abs(fd).max()
     assert np.abs(x - end(x0)).max() < 1e-8
+
+
+def test_spectrum_with_optional_effects(c1, c1_state):
+    """Optional effects go through the differenced Jacobian: a vanishing air drag reproduces
+    the closed-form-Jacobian spectrum; with a real one (kd3 = 2e-3 N m s^2) the sum rule
+    holds and the first column matches finite differences along the trajectory."""
+    from analytic.dynamics import Effects
+    from mbs_pendulum.analysis.lyapunov import finite_difference_largest
+
+    base = c1.model
+    tiny = ChainModel(base.lumped, base.resistance, base.forcing, Effects(3, air_drag_nms2=[0.0, 0.0, 1e-14]))
+    assert tiny.effects.active
+    ref = lyapunov_spectrum(base, c1_state, periods=6)
+    r = lyapunov_spectrum(tiny, c1_state, periods=6)
+    np.testing.assert_allclose(r.exponents, ref.exponents, atol=1e-7)
+    drag = ChainModel(base.lumped, base.resistance, base.forcing, Effects(3, air_drag_nms2=[0.0, 0.0, 2e-3]))
+    v0 = np.ones(6) / math.sqrt(6)
+    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(1).standard_normal((6, 5))]))[0]
+    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
+    basis = np.eye(7)
+    basis[:6, :6] = Q
+    r = lyapunov_spectrum(drag, c1_state, periods=8, basis=basis, h_max=0.002)
+    no_drag = lyapunov_spectrum(base, c1_state, periods=8, basis=basis, h_max=0.002)
+    assert r.exponents.sum() == pytest.approx(r.mean_divergence, rel=1e-4)
+    assert abs(r.exponents - no_drag.exponents).max() > 1e-3  # the drag changes the spectrum
+    fd = finite_difference_largest(drag, c1_state, 8, 0, v0)
+    assert r.column_exponents[0] == pytest.approx(fd, rel=1e-3, abs=1e-5)
+
+
+def test_motor_lag_is_refused(c1):
+    from analytic.dynamics import Effects
+
+    lag = ChainModel(c1.model.lumped, c1.model.resistance, c1.model.forcing, Effects(3, motor_lag_s=0.05))
+    with pytest.raises(ValueError, match="motor-lag"):
+        lyapunov_spectrum(lag, np.zeros(7), periods=1)

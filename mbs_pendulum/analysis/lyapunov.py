@@ -19,7 +19,8 @@ alone, but its time average is, since log det M(psi) stays bounded). A plastic i
 one time shift), the onset of permanent contact two (the orbit lands on g = 0, g_dot = 0):
 those exponents are -inf, as in Fig. 3 of the seed paper.
 
-Limitations: no optional effects (``chain_jacobian`` does not include them), no motor lag.
+Optional effects (Stribeck, load friction, stiffness, air drag) are covered through a
+differenced Jacobian (``variational``); the motor lag is not.
 """
 
 from __future__ import annotations

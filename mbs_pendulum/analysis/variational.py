@@ -14,6 +14,9 @@ field is the constrained one of ``analytic.events`` (eq. (1)-(2) there),
 whose Jacobian is taken by central differences of the compiled f_c (steps 1e-6 relative;
 truncation ~1e-12, round-off ~1e-10: the reaction term has no closed-form derivative
 here, and differencing f_c as a whole costs half of differencing the reaction alone).
+The same differencing serves a model with optional effects on (Stribeck, load-dependent
+friction, joint stiffness, air drag: the closed-form ``chain_jacobian`` is of the base
+model only); the motor lag's extra state is not covered.
 On the constraint's tangent space the Baumgarte terms of lambda have zero derivative, so
 they do not bias the tangent dynamics; the normal directions are removed at the onset of
 the contact by the saltation matrix (``saltation``).
@@ -54,8 +57,8 @@ NO_ACTIVE = np.zeros(0, dtype=np.int64)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _constrained_jacobian(t, x, p, work, G, act, beta, J, ft):
-    """J, ft <- d f_c / d x, d f_c / d t of the constrained field (central differences)."""
+def _differenced_jacobian(t, x, p, work, G, act, beta, J, ft):
+    """J, ft <- d f_c / d x, d f_c / d t of the (constrained) field by central differences."""
     n2 = x.size
     lam = np.zeros(act.size)
     fp = np.empty(n2)
@@ -84,10 +87,11 @@ def _aug_deriv(t, x, Phi, p, work, dx, dPhi, n2, d, G, act, beta):
     A = [[J, f_t], [0, 0]]; returns tr J."""
     lam = np.zeros(max(act.size, 1))
     _rhs_c(t, x, dx, p, work, G, act, beta, lam)
-    if act.size > 0:
+    nn = int(p[0])
+    if act.size > 0 or p[1 + nn * nn + 4 * nn + 4] != 0.0:  # sliding, or optional effects on
         J = np.empty((n2, n2))
         ft = np.empty(n2)
-        _constrained_jacobian(t, x, p, work, G, act, beta, J, ft)
+        _differenced_jacobian(t, x, p, work, G, act, beta, J, ft)
     else:
         J, ft = chain_jacobian(t, x, p)
     for i in range(n2):
@@ -204,10 +208,11 @@ def flow_variational(cuts, taus, h_max, x, Phi, p, i_tau, tau_prev, G, act, beta
 
 
 def check_model(model: ChainModel) -> None:
-    """The base model with a periodic forcing (what the variational equations cover)."""
-    if model.effects.active or model.n_state != 2 * model.n_links:
-        raise ValueError("Lyapunov spectra need the base model: optional effects (Stribeck, load friction, "
-                         "stiffness, air drag, motor lag) are not in the analytic Jacobian")
+    """A model the variational equations cover: a periodic forcing, no motor lag (its
+    extra state is not carried)."""
+    if model.n_state != 2 * model.n_links:
+        raise ValueError("Lyapunov spectra do not cover the motor-lag effect (its drive-torque state is not "
+                         "in the tangent equations): switch effects.motor_lag off")
     if not hasattr(model.forcing, "period_s"):
         raise ValueError("Lyapunov spectra need a periodic forcing (square or sine)")
 
