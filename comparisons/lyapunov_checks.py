@@ -33,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from analytic.events import integrate_events  # noqa: E402
 from analytic.integrate import integrate  # noqa: E402
+from mbs_pendulum.analysis.benettin import basis_with_first  # noqa: E402
 from mbs_pendulum.analysis.bouncing_ball import BouncingBall  # noqa: E402
 from mbs_pendulum.analysis.hybrid import hybrid_monodromy  # noqa: E402
 from mbs_pendulum.analysis.lyapunov import (  # noqa: E402
@@ -49,8 +50,7 @@ def smooth_checks(periods: int) -> dict:
     T = cfg.model.forcing.period_s
     x = integrate(cfg.model, cfg.x0, np.array([0.0, 20 * T]), 1e-12, 1e-14).x[-1]
     v0 = np.ones(6) / math.sqrt(6)
-    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(1).standard_normal((6, 5))]))[0]
-    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
+    Q = basis_with_first(v0)
     col = lyapunov_spectrum(cfg.model, x, periods=periods, phase=False, basis=Q).column_exponents[0]
     fd = two_trajectory_largest(cfg.model, x, periods=periods, v0=Q[:, 0])
     r = lyapunov_spectrum(cfg.model, x, periods=periods)
@@ -112,10 +112,7 @@ def along_trajectory(periods: int) -> list[dict]:
     differences of the one-period event-driven map along the same reference trajectory."""
     rows = []
     v0 = np.ones(6) / math.sqrt(6)
-    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(1).standard_normal((6, 5))]))[0]
-    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
-    basis = np.eye(7)
-    basis[:6, :6] = Q
+    basis = basis_with_first(v0, 7)
     for name in ("c1_stop", "fig3_chaotic", "fig3_periodic"):
         cfg, contacts, _ = load_limited_config(name)
         t0, x = off_contact_start(cfg.model, contacts, cfg.x0, 50)

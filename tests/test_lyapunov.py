@@ -10,6 +10,7 @@ from analytic.dynamics import ChainModel, chain_rhs
 from analytic.forcing import SineForcing, SquareWave
 from analytic.integrate import integrate
 from analytic.resistance import JointResistance
+from mbs_pendulum.analysis.benettin import basis_with_first
 from mbs_pendulum.analysis.lyapunov import (Propagator, kaplan_yorke, lyapunov_spectrum,
                                             two_trajectory_largest)
 from mbs_pendulum.config import load_config
@@ -74,8 +75,7 @@ def test_c1_largest_against_two_trajectories(c1, c1_state):
     """The growth rate of one perturbation: variational equations vs finite differences of
     two DOP853 trajectories (same initial direction, same horizon)."""
     v0 = np.ones(6) / math.sqrt(6)
-    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(1).standard_normal((6, 5))]))[0]
-    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
+    Q = basis_with_first(v0)
     r = lyapunov_spectrum(c1.model, c1_state, periods=15, phase=False, basis=Q)
     fd = two_trajectory_largest(c1.model, c1_state, periods=15, v0=Q[:, 0])
     assert r.column_exponents[0] == pytest.approx(fd, abs=2e-4)
@@ -183,10 +183,7 @@ def test_spectrum_with_optional_effects(c1, c1_state):
     np.testing.assert_allclose(r.exponents, ref.exponents, atol=1e-7)
     drag = ChainModel(base.lumped, base.resistance, base.forcing, Effects(3, air_drag_nms2=[0.0, 0.0, 2e-3]))
     v0 = np.ones(6) / math.sqrt(6)
-    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(1).standard_normal((6, 5))]))[0]
-    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
-    basis = np.eye(7)
-    basis[:6, :6] = Q
+    basis = basis_with_first(v0, 7)
     r = lyapunov_spectrum(drag, c1_state, periods=8, basis=basis, h_max=0.002)
     no_drag = lyapunov_spectrum(base, c1_state, periods=8, basis=basis, h_max=0.002)
     assert r.exponents.sum() == pytest.approx(r.mean_divergence, rel=1e-4)

@@ -9,7 +9,7 @@ import pytest
 
 from analytic.events import integrate_events
 from analytic.limiters import angle_stop, pack
-from mbs_pendulum.analysis.benettin import rank_loss
+from mbs_pendulum.analysis.benettin import basis_with_first, rank_loss
 from mbs_pendulum.analysis.bouncing_ball import BouncingBall
 from mbs_pendulum.analysis.hybrid import hybrid_monodromy
 from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum
@@ -238,10 +238,7 @@ def test_largest_exponent_against_finite_differences_along_the_trajectory(name):
     cfg, contacts, _ = load_limited_config(name)
     t0, x = off_contact_start(cfg.model, contacts, cfg.x0, 50)
     v0 = np.ones(6) / math.sqrt(6)
-    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(1).standard_normal((6, 5))]))[0]
-    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
-    basis = np.eye(7)
-    basis[:6, :6] = Q
+    basis = basis_with_first(v0, 7)
     fd = finite_difference_largest(cfg.model, x, 20, 0, v0, t0=t0, contacts=contacts)
     r = lyapunov_spectrum(cfg.model, x, periods=20, t0=t0, contacts=contacts, basis=basis, h_max=0.001)
     assert r.column_exponents[0] == pytest.approx(fd, rel=3e-3, abs=1e-4)
@@ -298,10 +295,7 @@ def test_square_wave_switches_while_sliding():
     P = constraint_projector(cfg.model.packed(0.0), pack(contacts, 3), [0], x, phase=False)
     v0 = P @ np.ones(6)
     v0 /= np.linalg.norm(v0)
-    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(1).standard_normal((6, 5))]))[0]
-    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
-    basis = np.eye(7)
-    basis[:6, :6] = Q
+    basis = basis_with_first(v0, 7)
     fd = finite_difference_largest(cfg.model, x, 10, 0, v0, t0=t0, contacts=contacts)
     r = lyapunov_spectrum(cfg.model, x, periods=10, t0=t0, contacts=contacts, basis=basis)
     assert r.column_exponents[0] == pytest.approx(fd, rel=1e-3)

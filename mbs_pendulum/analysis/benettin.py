@@ -93,3 +93,18 @@ def rank_loss(S: np.ndarray, rtol: float = 1e-9) -> int:
     """Number of singular values of S below rtol * the largest (0 for a regular map)."""
     sv = np.linalg.svd(S, compute_uv=False)
     return int(np.sum(sv <= rtol * sv[0]))
+
+
+def basis_with_first(v0: np.ndarray, d: int | None = None, seed: int = 1) -> np.ndarray:
+    """An orthonormal d x d basis whose first column is v0 / |v0| (the perturbation a
+    finite-difference check follows), the others completed from a seeded random draw; for
+    d > len(v0) the extra coordinates (the forcing phase) keep their identity block."""
+    v0 = np.asarray(v0, float)
+    m = v0.size
+    d = m if d is None else int(d)
+    Q = np.linalg.qr(np.column_stack([v0, np.random.default_rng(seed).standard_normal((m, m - 1))]))[0]
+    Q[:, 0] *= np.sign(Q[:, 0] @ v0)
+    B = np.eye(d)
+    B[:m, :m] = Q
+    return B
+

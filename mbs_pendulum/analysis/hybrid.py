@@ -86,7 +86,7 @@ def propagate(model: ChainModel, contacts: list[Contact], x0: np.ndarray, t0: fl
     start = records[0]
     x = np.array(start.y_plus[:n2], float)
     active = np.array(sorted(start.active_plus), dtype=np.int64)
-    events = [r for r in records[1:]]
+    events = records[1:]
     state = {"t": float(t0), "tau": float(tau_prev), "div": 0.0}
     singular = 0
     if active.size and project_start:  # a start on a sliding contact: off-manifold directions are lost

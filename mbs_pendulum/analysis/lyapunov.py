@@ -36,6 +36,7 @@ import numpy as np
 from analytic.dynamics import ChainModel
 
 from .benettin import QRAccumulator
+from .hybrid import propagate
 from .variational import Propagator, check_model  # noqa: F401  (Propagator re-exported)
 
 
@@ -204,8 +205,6 @@ def lyapunov_spectrum(model: ChainModel, x0: np.ndarray, periods: int = 100, tra
         k0 = st["k"]
         m = min(max(int(chunk_periods), 1), periods - k0)
         if contacts:
-            from .hybrid import propagate
-
             span = propagate(model, contacts, st["x"], st["t"], m, Phi, h_max, acc,
                              lambda j, P: period_done(k0 + j, P), rtol, atol, settings, tau_prev=st["tau"],
                              project_start=(k0 == 0))

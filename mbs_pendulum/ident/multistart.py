@@ -17,6 +17,7 @@ that varies between equally good fits is not determined by the data).
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -78,8 +79,6 @@ def run_multistart(structure, runs: list[RunData], optimizer: str, max_iteration
     jobs = [(structure, runs, optimizer, max_iterations, estimate_ic, starts[k], k,
              str(out / "multistart" / f"start{k}.json"), resume) for k in range(n_starts) if k not in have]
     if not quiet and jobs:
-        import sys
-
         print(f"multistart: {len(jobs)} of {n_starts} starts to fit ({len(done)} done)", file=sys.stderr, flush=True)
     # in batches of the worker count, so that finished starts reach the log (and survive an
     # interruption) while the others run
@@ -90,8 +89,6 @@ def run_multistart(structure, runs: list[RunData], optimizer: str, max_iteration
                 fh.write(json.dumps(rec) + "\n")
             done.append(rec)
             if not quiet:
-                import sys
-
                 print(f"multistart: start {rec['start']:3d}  F_cr {rec['fcr']:.6e} rad^2  "
                       f"{rec['seconds']:.1f} s", file=sys.stderr, flush=True)
     return sorted(done, key=lambda r: r["fcr"])
