@@ -44,7 +44,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         files.append(plot_phase(result, out / "phase.png"))
     span = result.t[-1] - result.t[0]
     print(f"{cfg.name}: {cfg.n_links} links, {span:g} s simulated with {result.backend} in "
-          f"{result.wall_s:.3f} s ({span / max(result.wall_s, 1e-12):.0f}x real time)")
+          f"{result.wall_s:.3f} s ({span / max(result.wall_s, 1e-12):.3g}x real time)")
     if "events" in result.info:
         ev = result.info["events"]
         print(f"  limiters: {len(cfg.limiters)} contacts, {len(ev.impacts)} impacts, "
