@@ -21,14 +21,14 @@ from .chain import (
     velocity_matrix,
 )
 from .dynamics import ChainModel, chain_jacobian, chain_rhs
-from .forcing import Forcing, NoForcing, RecordedForcing, SineForcing, SquareWave
+from .forcing import Forcing, NoForcing, RecordedForcing, SineForcing, SquareWave, SwitchedForcing
 from .integrate import IntegrationError, Trajectory, integrate
 from .resistance import JointResistance, dissipated_power, resistance_torque
 
 __all__ = [
     "ChainModel", "Forcing", "IntegrationError", "JointResistance", "LumpedChain", "NoForcing",
     "PhysicalChain", "RealisabilityError", "RecordedForcing", "SineForcing", "SquareWave",
-    "Trajectory", "chain_jacobian", "chain_rhs", "check_realisable", "coriolis_matrix",
+    "SwitchedForcing", "Trajectory", "chain_jacobian", "chain_rhs", "check_realisable", "coriolis_matrix",
     "dissipated_power", "energy", "gravity_torque", "integrate", "kinetic_energy",
     "lumped_from_physical", "mass_matrix", "physical_from_lumped", "potential_energy",
     "resistance_torque", "velocity_matrix",

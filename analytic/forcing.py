@@ -7,6 +7,8 @@
 * ``SineForcing``: M_e = q sin(omega t + phi0) (harmonic forcing, Fig. 3 of the paper).
 * ``RecordedForcing``: M_e = q u(t) + dq |u(t)| with u a recorded control signal in
   {-1, 0, 1}, held constant from each sample to the next (zero-order hold).
+* ``SwitchedForcing``: M_e = q u(t) + dq |u(t)| with u piecewise constant between explicit
+  switch instants t_1 < t_2 < ... [s] (a recorded drive whose switches fall between samples).
 
 Piecewise-constant laws report their switching instants so that integrators restart
 exactly there and the discontinuity costs no accuracy.
@@ -140,3 +142,50 @@ class RecordedForcing(Forcing):
     def switch_times(self, t0: float, t1: float) -> Array:
         jumps = self.t_s[1:][np.diff(self.u) != 0]
         return jumps[(jumps > t0) & (jumps < t1)]
+
+
+@dataclass(frozen=True)
+class SwitchedForcing(Forcing):
+    """M_e = q u(t) + dq |u(t)| [N m] with u piecewise constant between explicit switch instants.
+
+    u(t) = levels[0] for t < switch_s[0], levels[i] for switch_s[i-1] <= t < switch_s[i],
+    levels[-1] for t >= switch_s[-1]: the control in {-1, 0, 1} before the first switch,
+    between consecutive ones, after the last.
+
+    Parameters
+    ----------
+    switch_s : array, shape (n_switch,)
+        Switch instants t_i [s], strictly increasing (any real instants, not tied to samples).
+    levels : array, shape (n_switch + 1,)
+        Control values u on the n_switch + 1 segments.
+    amplitude_nm : float
+        q [N m].
+    asymmetry_nm : float
+        dq [N m]: the levels are q + dq (u = 1) and -(q - dq) (u = -1).
+    """
+
+    switch_s: Array
+    levels: Array
+    amplitude_nm: float
+    asymmetry_nm: float = 0.0
+
+    def __post_init__(self) -> None:
+        s = np.atleast_1d(np.asarray(self.switch_s, dtype=float))
+        lv = np.atleast_1d(np.asarray(self.levels, dtype=float))
+        if s.ndim != 1 or lv.shape != (s.size + 1,):
+            raise ValueError(f"levels needs len(switch_s) + 1 = {s.size + 1} entries, got shape {lv.shape}")
+        if np.any(np.diff(s) <= 0) or not np.all(np.isfinite(s)):
+            raise ValueError("switch_s must be finite and strictly increasing")
+        object.__setattr__(self, "switch_s", s)
+        object.__setattr__(self, "levels", lv)
+
+    def control(self, t: float) -> float:
+        return float(self.levels[int(np.searchsorted(self.switch_s, t, side="right"))])
+
+    def value(self, t: float) -> float:
+        u = self.control(t)
+        return self.amplitude_nm * u + self.asymmetry_nm * abs(u)
+
+    def switch_times(self, t0: float, t1: float) -> Array:
+        s = self.switch_s
+        return s[(s > t0) & (s < t1)]
