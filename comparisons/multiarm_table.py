@@ -1,8 +1,11 @@
 """The Multi-Arm table: published viscous-only model vs ours (close-loop) on real data.
 
-For each set in <data>/multiarm/{single,double,triple}: close-loop with the last quarter
-of the pieces held out, then the open-loop prediction RMS on the held-out pieces for the
-published model and for ours. Writes comparisons/output/multiarm/{table.md,table.json}
+For each set in <data>/multiarm/{single,double,triple}: close-loop (no --model: the start
+comes from the data) with the last quarter of the pieces held out, then the open-loop
+prediction RMS on the held-out pieces for the published model and for ours (base and
+after close-loop), under two protocols: from the first sample (angles and the rig's
+filtered velocities) and with the state fitted to the first 0.05 s (``predict
+--ic-window 0.05``; those samples not scored). Writes comparisons/output/multiarm/{table.md,table.json}
 and each set's close-loop report.
 
     python comparisons/multiarm_table.py [--data ../shared/data] [--sets single,double,triple]
@@ -19,6 +22,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 OUT = REPO / "comparisons" / "output" / "multiarm"
+#: report.json holdout protocols -> the column text (see mbs_pendulum.ident.closeloop_report)
+PROTOCOLS = {"default": "from the first sample", "ic_window_0.05": "--ic-window 0.05"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,23 +44,30 @@ def main(argv: list[str] | None = None) -> int:
                             "--holdout", "0.25", "--quiet"], check=True)
         doc = json.loads((out / "report.json").read_text())
         hold = doc["holdout"]
-        pub, ours = hold["published"]["rms_rad"], hold["final"]["rms_rad"]
-        rows.append({"set": name, "published_rms_rad": pub, "ours_rms_rad": ours, "base_rms_rad": hold["base"]["rms_rad"],
-                     "reduction_percent": 100 * (1 - ours / pub), "verdict": doc["verdict"],
-                     "effect_added": doc["effect_added"], "partial_effects": doc["partial_effects"],
-                     "fcr_before": doc["fcr_before"], "fcr_after": doc["fcr_after"],
-                     "noise_floor": doc["noise_floor_estimate"], "held_out": doc["holdout_runs"]})
+        row = {"set": name, "verdict": doc["verdict"], "effect_added": doc["effect_added"],
+               "partial_effects": doc["partial_effects"], "fcr_before": doc["fcr_before"],
+               "fcr_after": doc["fcr_after"], "noise_floor": doc["noise_floor_estimate"],
+               "held_out": doc["holdout_runs"], "seconds": doc["seconds"], "shooting": doc.get("shooting"),
+               "validation": doc.get("validation")}
+        for proto in PROTOCOLS:
+            pub = hold["published"]["protocols"][proto]["rms_rad"]
+            base = hold["base"]["protocols"][proto]["rms_rad"]
+            ours = hold["final"]["protocols"][proto]["rms_rad"]
+            row[proto] = {"published_rms_rad": pub, "base_rms_rad": base, "ours_rms_rad": ours,
+                          "reduction_percent": 100 * (1 - ours / pub)}
+        rows.append(row)
     OUT.mkdir(parents=True, exist_ok=True)
-    lines = ["| rig | held-out pieces | published RMS [rad] | ours, C1 structure [rad] | ours, after close-loop [rad] "
-             "| change (C1 / close-loop) | verdict (effects tried) |",
-             "| --- | ---: | ---: | ---: | ---: | ---: | --- |"]
+    lines = ["| rig | held-out pieces | protocol | published RMS [rad] | ours, base [rad] | ours, after close-loop [rad] "
+             "| change vs published | verdict (effects kept) | close-loop time |",
+             "| --- | ---: | --- | ---: | ---: | ---: | ---: | --- | ---: |"]
     for r in rows:
         eff = ", ".join(f"{e['name']} {next(v for k, v in e.items() if k != 'name')}" for e in
                         (r["effect_added"] or r["partial_effects"])) or "-"
-        base_change = 100 * (r["base_rms_rad"] / r["published_rms_rad"] - 1)
-        lines.append(f"| {r['set']} | {len(r['held_out'])} | {r['published_rms_rad']:.3e} | {r['base_rms_rad']:.3e} | "
-                     f"{r['ours_rms_rad']:.3e} | {base_change:+.0f} % / {-r['reduction_percent']:+.0f} % | "
-                     f"{r['verdict']} ({eff}) |")
+        for proto in PROTOCOLS:
+            q = r[proto]
+            lines.append(f"| {r['set']} | {len(r['held_out'])} | {PROTOCOLS[proto]} | {q['published_rms_rad']:.3e} | "
+                         f"{q['base_rms_rad']:.3e} | {q['ours_rms_rad']:.3e} | {-q['reduction_percent']:+.0f} % | "
+                         f"{r['verdict']} ({eff}) | {r['seconds']:.0f} s |")
     (OUT / "table.md").write_text("\n".join(lines) + "\n")
     (OUT / "table.json").write_text(json.dumps(rows, indent=2))
     print("\n".join(lines))

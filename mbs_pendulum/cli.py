@@ -79,26 +79,6 @@ def _data_dir(arg: str) -> str:
     return arg
 
 
-def _start_model(data_dir: str, model: str | None, data_links: int, overrides: dict[str, Any]):
-    """The starting model: --model, else the folder's published model, else C1 for 3 links."""
-    from .config import build_config, load_config
-    from .errors import ConfigError
-    from .published import published_config
-
-    if model:
-        return load_config(model, overrides)
-    if (Path(data_dir) / "published_model.yaml").is_file():
-        doc = published_config(data_dir, data_links)
-        # a start for the C1 structure: small dry friction, a smooth law
-        doc["resistance"].update({"dry_torque": [1e-4] * data_links, "eps_s": [10.0] * data_links})
-        from .config import apply_overrides
-
-        return build_config(apply_overrides(doc, overrides), source=str(Path(data_dir) / "published_model.yaml"))
-    if data_links == 3:
-        return load_config("c1", overrides)
-    raise ConfigError("--model", f"no starting model for {data_links}-link data: give --model CONFIG")
-
-
 def _split_holdout(data, fraction: float):
     n = len(data.runs)
     k = int(round(fraction * n)) if fraction > 0 else 0
@@ -112,16 +92,19 @@ def _split_holdout(data, fraction: float):
 def cmd_identify(args: argparse.Namespace) -> int:
     from .data import read_experiments
     from .ident.identify import identify
+    from .ident.start_model import start_config
 
     args.data_dir = _data_dir(args.data_dir)
     data = read_experiments(args.data_dir)
-    cfg = _start_model(args.data_dir, args.model, data.links, _parse_set(args.set))
     fit_runs, held = _split_holdout(data, args.holdout)
+    cfg, start = start_config(args.data_dir, data, args.model, _parse_set(args.set), fit_runs)
     if args.starts < 1:
         raise MbsPendulumError(f"--starts {args.starts}: give at least 1")
+    _check_positive("--horizon", args.horizon)
     try:
         res = identify(cfg, data, args.out, args.optimizer, args.resume, args.quiet, fit_runs, args.starts,
-                       args.spread, args.seed, args.workers, args.scheduler)
+                       args.spread, args.seed, args.workers, args.scheduler, horizon_s=args.horizon,
+                       drive_timing=args.drive_timing, data_start=start)
     except RuntimeError as exc:  # an executor that cannot be used (e.g. dask missing)
         raise MbsPendulumError(str(exc)) from None
     print(f"identified {cfg.name} on {len(fit_runs)} runs: F_cr {res.fcr:.4e} rad^2 "
@@ -133,53 +116,45 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_positive(option: str, value: float | None) -> None:
+    if value is not None and not value > 0:
+        raise MbsPendulumError(f"{option} {value}: give a positive number of seconds")
+
+
 def cmd_close_loop(args: argparse.Namespace) -> int:
-    from .config import load_config
     from .data import read_experiments
     from .ident.closeloop import CloseLoopSettings, close_loop
-    from .ident.closeloop_report import write_closeloop_outputs
-    from .predict import predict
+    from .ident.closeloop_report import write_closeloop_outputs, write_holdout
+    from .ident.start_model import start_config
 
     args.data_dir = _data_dir(args.data_dir)
     data = read_experiments(args.data_dir)
-    cfg = _start_model(args.data_dir, args.model, data.links, _parse_set(args.set))
     fit_runs, held = _split_holdout(data, args.holdout)
-    settings = CloseLoopSettings(max_effects=args.max_effects)
+    _check_positive("--horizon", args.horizon)
+    if not 0 <= args.validation < 1:
+        raise MbsPendulumError(f"--validation {args.validation}: give a fraction in [0, 1)")
+    cfg, start = start_config(args.data_dir, data, args.model, _parse_set(args.set), fit_runs)
+    settings = CloseLoopSettings(max_effects=args.max_effects, horizon_s=args.horizon, drive_timing=args.drive_timing,
+                                 validation_fraction=args.validation)
     res = close_loop(cfg, data, settings, args.quiet, fit_runs)
     out = Path(args.out)
-    extra = {"fit_runs": fit_runs, "holdout_runs": held}
+    extra = {"fit_runs": fit_runs, "holdout_runs": held, "start": start or {"model": args.model}}
     write_closeloop_outputs(res, cfg, data, out, extra)
     if held:
-        hold = {"base": predict(load_config(out / "base_model.yaml"), data, held),
-                "final": predict(load_config(out / "final_model.yaml"), data, held)}
-        if (Path(args.data_dir) / "published_model.yaml").is_file():
-            from .config import build_config
-            from .published import published_config
-
-            hold["published"] = predict(build_config(published_config(args.data_dir, data.links)), data, held)
-        import json
-
-        doc = json.loads((out / "report.json").read_text())
-        doc["holdout"] = {k: {"rms_rad": v["rms_rad"], "runs": v["runs"]} for k, v in hold.items()}
-        (out / "report.json").write_text(json.dumps(doc, indent=2))
-        with open(out / "report.md", "a") as fh:
-            fh.write("\n## Held-out runs (open-loop prediction, RMS angle error)\n\n| model | RMS [rad] |\n| --- | ---: |\n")
-            for k, v in hold.items():
-                fh.write(f"| {k} | {v['rms_rad']:.4e} |\n")
+        write_holdout(out, data, held, args.drive_timing)
     print(f"close-loop: verdict {res.verdict}; effects {[t.label() for t in res.accepted] or 'none'}; "
           f"F_cr {res.base.fcr:.3e} -> {res.final.fcr:.3e} rad^2 (floor {res.noise_floor:.3e}); wrote {out}/report.md")
     return 0
 
 
 def cmd_predict(args: argparse.Namespace) -> int:
-    from .config import load_config
     from .data import read_experiments
-    from .predict import predict
+    from .predict import load_model, predict
 
     args.data_dir = _data_dir(args.data_dir)
     data = read_experiments(args.data_dir)
-    cfg = load_config(args.model)
-    res = predict(cfg, data)
+    cfg = load_model(args.model, data.links)
+    res = predict(cfg, data, None, args.ic_window, args.horizon, args.drive_timing)
     if args.json:
         print(json.dumps(res, indent=2))
     else:
@@ -197,10 +172,16 @@ def cmd_virtual_rig(args: argparse.Namespace) -> int:
     freqs = tuple(float(f) for f in args.frequencies.split(",")) if args.frequencies else RigDesign().periodic_hz
     d = RigDesign(periodic_hz=freqs, record_s=args.record_s, transient_s=args.transient_s,
                   sample_rate_hz=args.sample_rate_hz, noise_rad=args.noise_rad, seed=args.seed,
-                  decaying_hz=None if args.no_decaying else 0.5)
+                  decaying_hz=None if args.no_decaying else 0.5, drive=args.drive)
     out = write_virtual_rig(cfg, args.out, d)
     print(f"wrote {out}/experiments.yaml" + (" (" + "; ".join(d.notes) + ")" if d.notes else ""))
     return 0
+
+
+def _drive_timing_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--drive-timing", choices=["estimated", "zoh"], default="estimated",
+                   help="drive switches inside the sample intervals that show them (estimated, default) "
+                        "or held from each sample (zoh)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -231,13 +212,16 @@ def build_parser() -> argparse.ArgumentParser:
         i = sub.add_parser(name, help=hlp)
         i.add_argument("data_dir", help="experiment folder (experiments.yaml + CSV runs), or the bundled "
                                         "example 'example-rig'")
-        i.add_argument("--model", default=None, help="starting model CONFIG (default: the folder's published "
-                                                     "model, else c1 for 3 links)")
+        i.add_argument("--model", default=None, help="starting model CONFIG or a published_model.yaml (default: "
+                                                     "an equation-error fit to the data alone)")
         i.add_argument("--out", required=True, help="output folder")
         i.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
         i.add_argument("--holdout", type=float, default=0.0,
                        help="fraction of the runs (the last ones) kept out of the fit")
         i.add_argument("--quiet", action="store_true", help="no progress lines")
+        i.add_argument("--horizon", type=float, default=None, metavar="S",
+                       help="multiple-shooting horizon [s] (default: chosen from the data)")
+        _drive_timing_option(i)
         if name == "identify":
             i.add_argument("--optimizer", choices=["least_squares", "paper_simplex"], default=None)
             i.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json "
@@ -251,13 +235,20 @@ def build_parser() -> argparse.ArgumentParser:
             g.add_argument("--workers", type=int, default=None, help="local processes for the starts")
             g.add_argument("--scheduler", default=None, help="Dask distributed scheduler address for the starts")
         else:
-            i.add_argument("--max-effects", type=int, default=3)
+            i.add_argument("--max-effects", type=int, default=3, help="most effects to add (default 3)")
+            i.add_argument("--validation", type=float, default=0.25, metavar="F",
+                           help="later fraction of every run held out to accept effects (default 0.25)")
         i.set_defaults(func=func)
 
     pr = sub.add_parser("predict", help="open-loop prediction of every run of a data folder")
     pr.add_argument("model", help="model YAML (e.g. an identified_model.yaml)")
     pr.add_argument("data_dir")
     pr.add_argument("--json", action="store_true")
+    pr.add_argument("--ic-window", type=float, default=None, metavar="S",
+                    help="fit each run's (window's) initial state to its first S seconds, not scored")
+    pr.add_argument("--horizon", type=float, default=None, metavar="S",
+                    help="cut runs into windows and score S seconds after each state estimate")
+    _drive_timing_option(pr)
     pr.set_defaults(func=cmd_predict)
 
     v = sub.add_parser("virtual-rig", help="write a paper-style experiment folder from a (true) model")
@@ -271,6 +262,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--noise-rad", type=float, default=5e-4)
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--no-decaying", action="store_true")
+    v.add_argument("--drive", choices=["continuous", "clocked"], default="continuous",
+                   help="square wave in continuous time with a random phase per run (default), or held on "
+                        "the sample clock")
     v.set_defaults(func=cmd_virtual_rig)
 
     from .analysis.cli_commands import add_bifurcation_parser, add_floquet_parser, add_lyapunov_parser

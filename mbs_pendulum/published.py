@@ -17,9 +17,9 @@ import yaml
 from .errors import DataError
 
 
-def published_config(folder: str | Path, links: int) -> dict[str, Any]:
+def published_config(folder: str | Path, links: int, filename: str = "published_model.yaml") -> dict[str, Any]:
     """Config document (for ``config.build_config``) of a folder's published model."""
-    path = Path(folder) / "published_model.yaml"
+    path = Path(folder) / filename
     if not path.is_file():
         raise DataError(str(path), "no published model in this folder")
     doc = yaml.safe_load(path.read_text())

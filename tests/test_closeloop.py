@@ -1,7 +1,10 @@
-"""close-loop on virtual-rig data (issue 3, item 7): it names an undeclared library effect and
-reaches the noise floor; on clean data it says `none`; on an effect outside the library it
-says `unexplained` (or really removes the residual), never claiming a library effect that
-does not bring F_cr near the floor. Kept short: 3 runs, 20 s of data at 40 Hz."""
+"""close-loop on virtual-rig data (issue 3, item 7; issue 9): it names an undeclared library
+effect and reaches the noise floor; on clean data it says `none`; on an effect outside the
+library it says `unexplained` (or really removes the residual), never claiming a library
+effect that does not bring F_cr near the floor. The drive runs in continuous time with a
+random phase per run (its switches between samples, as on a real rig), the runs span the
+paper's frequency range, and the fit starts several per cent off the truth. Kept short:
+3 runs, 20 s of data at 40 Hz."""
 
 from __future__ import annotations
 
@@ -22,13 +25,18 @@ FLOOR_FACTOR = 1.5
 def rig(tmp: Path, effects: dict | None = None, dq: float = 0.0, **design) -> Path:
     over = {"effects": effects or {}, "forcing.asymmetry_nm": dq}
     truth = load_config("c1", over)
-    d = RigDesign(periodic_hz=(0.2, 0.35), record_s=6.0, transient_s=100.0, decaying_record_s=8.0,
+    d = RigDesign(periodic_hz=(0.2, 0.93), record_s=6.0, transient_s=100.0, decaying_record_s=8.0,
                   sample_rate_hz=40.0, max_shift_hz=0.0, **design)
     return write_virtual_rig(truth, tmp, d)
 
 
+#: the start: C1 with its friction and inertia several per cent off
+START = {"identification.sample_rate_hz": 40.0, "resistance.dry_torque": [90.0, 14.5, 7.0],
+         "resistance.viscous": 0.56, "resistance.eps_s": 7.2, "chain.lumped.B": [1690.0, 1350.0, 170.0]}
+
+
 def run(folder: Path):
-    cfg = load_config("c1", {"identification.sample_rate_hz": 40.0})
+    cfg = load_config("c1", START)
     return close_loop(cfg, read_experiments(folder), CloseLoopSettings(max_effects=2), quiet=True)
 
 

@@ -24,14 +24,17 @@ PERTURBED = {"resistance.dry_torque": [80.0, 18.0, 5.0], "resistance.viscous": 0
 
 @pytest.fixture(scope="module")
 def rig_data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A clocked drive (u held on the sample clock), identified with the zero-order hold: these
+    tests are about the fit itself; the drive timing of real rigs is tested below and in
+    test_drive_timing / test_closeloop."""
     d = RigDesign(periodic_hz=(0.2, 0.35), record_s=6.0, transient_s=100.0, decaying_record_s=8.0,
-                  sample_rate_hz=40.0, max_shift_hz=0.0)
+                  sample_rate_hz=40.0, max_shift_hz=0.0, drive="clocked")
     return write_virtual_rig(load_config("c1"), tmp_path_factory.mktemp("rig"), d)
 
 
 def test_identify_recovers_c1(rig_data: Path, tmp_path: Path) -> None:
     cfg = load_config("c1", PERTURBED)
-    res = identify(cfg, read_experiments(rig_data), tmp_path, quiet=True)
+    res = identify(cfg, read_experiments(rig_data), tmp_path, quiet=True, drive_timing="zoh")
     truth = values_from_lumped(load_config("c1").model.lumped)
     for k, v in truth.items():
         assert res.values[k] == pytest.approx(v, rel=0.01), k
@@ -50,7 +53,7 @@ def test_paper_simplex_improves(rig_data: Path) -> None:
     cfg = load_config("c1", PERTURBED)
     data = read_experiments(rig_data)
     s, _ = build_structure(cfg, data)
-    runs = prepare_runs(data, 40.0)
+    runs = prepare_runs(data, 40.0, drive_timing="zoh")
     res = fit_structure(s, runs, "paper_simplex", max_evaluations=60, uncertainty=False)
     from mbs_pendulum.ident.identify import initial_fcr
 
@@ -62,7 +65,7 @@ def test_interrupted_identify_resumes(rig_data: Path, tmp_path: Path) -> None:
     cfg = load_config("c1", PERTURBED)
     data = read_experiments(rig_data)
     s, _ = build_structure(cfg, data)
-    runs = prepare_runs(data, 40.0)
+    runs = prepare_runs(data, 40.0, drive_timing="zoh")
     ckpt = tmp_path / "checkpoint.json"
 
     def interrupt(rec: dict) -> None:
@@ -120,7 +123,7 @@ def test_identification_block_errors_name_the_field(rig_data: Path) -> None:
 
 
 def test_predict_command(rig_data: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["predict", "c1", str(rig_data), "--json"]) == 0
+    assert main(["predict", "c1", str(rig_data), "--json", "--drive-timing", "zoh"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert set(doc) >= {"rms_rad", "runs"} and len(doc["runs"]) == 3
     # the true model predicts to about the noise (states estimated from 20 noisy samples)
@@ -135,10 +138,10 @@ def test_multistart_identification_resumes(rig_data: Path, tmp_path: Path) -> No
 
     cfg = load_config("c1", {**PERTURBED, "identification.max_iterations": 6})
     data = read_experiments(rig_data)
-    identify(cfg, data, tmp_path, quiet=True, starts=2, workers=1)
+    identify(cfg, data, tmp_path, quiet=True, starts=2, workers=1, drive_timing="zoh")
     first = read_log(tmp_path / "multistart.jsonl")
     assert [r["start"] for r in first] == [0, 1]
-    res = identify(cfg, data, tmp_path, quiet=True, starts=3, workers=1, resume=True)
+    res = identify(cfg, data, tmp_path, quiet=True, starts=3, workers=1, resume=True, drive_timing="zoh")
     log = read_log(tmp_path / "multistart.jsonl")
     assert [r["start"] for r in log] == [0, 1, 2] and log[:2] == first  # only start 2 was fitted
     assert len({json.dumps(r["values"]) for r in log}) == 3  # different starting points
@@ -146,3 +149,27 @@ def test_multistart_identification_resumes(rig_data: Path, tmp_path: Path) -> No
     assert doc["multistart"]["starts"] == 3
     assert res.fcr <= min(r["fcr"] for r in log) * (1 + 1e-9)
     assert doc["multistart"]["best_fcr"] == pytest.approx(min(r["fcr"] for r in log))
+
+
+def test_continuous_drive_from_the_data_alone(tmp_path: Path) -> None:
+    """A drive whose switches fall between samples (random phase per run), no starting model:
+    the equation-error start, the estimated switch instants (with their fitted shifts) and the
+    horizon chosen from the data reach the noise floor and the true lumped set."""
+    from mbs_pendulum.ident.closeloop import estimate_noise_floor
+    from mbs_pendulum.ident.start_model import start_config
+
+    d = RigDesign(periodic_hz=(0.35, 0.6), record_s=6.0, transient_s=100.0, decaying_record_s=8.0,
+                  sample_rate_hz=50.0, max_shift_hz=0.0, seed=3)
+    folder = write_virtual_rig(load_config("c1"), tmp_path / "rig", d)
+    data = read_experiments(folder)
+    cfg, start = start_config(folder, data, None, {"identification.sample_rate_hz": 50.0})
+    assert start is not None and start["relative_residual"] < 0.1
+    res = identify(cfg, data, tmp_path / "out", quiet=True, data_start=start)
+    floor = estimate_noise_floor(prepare_runs(data, 50.0))
+    assert res.fcr <= 1.5 * floor, (res.fcr / floor, res.plan.to_json())
+    truth = values_from_lumped(load_config("c1").model.lumped)
+    for k, v in truth.items():
+        assert res.values[k] == pytest.approx(v, rel=0.02), k
+    doc = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert doc["start"]["relative_residual"] == start["relative_residual"]
+    assert doc["shooting"]["source"] == "data"

@@ -35,6 +35,8 @@ from ..residuals import noise_floor, state_bins
 from .identify import IdentificationResult, build_structure, fit_structure, print_progress
 from .parameters import EffectTerm, effect_parameters
 from .problem import IdentificationProblem, RunData, prepare_runs
+from .shooting import HorizonPlan, plan_stages
+from .validation import heldout_rms, split_later_fraction
 
 
 @dataclass
@@ -46,6 +48,13 @@ class CloseLoopSettings:
     max_iterations: int = 40
     screen_iterations: int = 4
     workers: int = 2
+    #: shooting horizon [s]; None: chosen from the data (``shooting``)
+    horizon_s: float | None = None
+    #: "estimated" (switches inside the sample intervals) or "zoh"
+    drive_timing: str = "estimated"
+    #: later fraction of every run held out for validation inside the loop (0: none)
+    validation_fraction: float = 0.25
+    ic_window_s: float = 0.05
 
 
 @dataclass
@@ -59,6 +68,13 @@ class CloseLoopResult:
     localisation: dict | None = None
     partial: list[EffectTerm] = field(default_factory=list)
     seconds: float = 0.0
+    #: how the runs were cut for fitting (``shooting.HorizonPlan``)
+    plan: HorizonPlan | None = None
+    #: held-out RMS [rad] of the base and final models (None without validation)
+    heldout_before: float | None = None
+    heldout_after: float | None = None
+    #: noise floor x (1 - unknowns / residuals): what a perfect model reaches with these unknowns [rad^2]
+    floor_with_unknowns: float | None = None
 
 
 def estimate_noise_floor(runs: list[RunData]) -> float:
@@ -68,9 +84,13 @@ def estimate_noise_floor(runs: list[RunData]) -> float:
     return float(w @ f / w.sum())
 
 
+#: close-loop's fits stop when three iterations together gain less than this (relative)
+STALL_RTOL = 1e-4
+
+
 def _screen_one(args: tuple) -> tuple[float, np.ndarray]:
     structure, runs, z0, iterations = args
-    fit = fit_structure(structure, runs, max_iterations=iterations, z0=z0, uncertainty=False)
+    fit = fit_structure(structure, runs, max_iterations=iterations, z0=z0, uncertainty=False, stall_rtol=STALL_RTOL)
     return fit.fcr, fit.fit.z
 
 
@@ -83,7 +103,8 @@ def _pool_map(fn, jobs: list, workers: int) -> list:
 def refit_from_three_starts(current: IdentificationResult, prior: dict[str, float], cand: dict,
                           runs: list[RunData], iterations: int, workers: int) -> IdentificationResult:
     """Full re-fit of a candidate from its screened point, and from the prior values with the
-    new term at its screened value and at 'off'; the best of the three."""
+    new term at its screened value and at 'off': each start fitted for a quarter of the
+    iterations (in parallel), the best one then to convergence."""
     s = cand["structure"]
     prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
     screened, _ = prob.unpack(cand["z"])
@@ -95,9 +116,9 @@ def refit_from_three_starts(current: IdentificationResult, prior: dict[str, floa
             for p in effect_parameters(term, 1.0):
                 start_off[p.name] = p.value
     starts = [cand["z"], prob.pack(start_prior, current.x0s), prob.pack(start_off, current.x0s)]
-    results = _pool_map(_screen_one, [(s, runs, z, iterations) for z in starts], workers)
+    results = _pool_map(_screen_one, [(s, runs, z, max(iterations // 4, 4)) for z in starts], workers)
     f, z = min(results, key=lambda fz: fz[0])
-    return fit_structure(s, runs, max_iterations=1, z0=z)  # one more step; uncertainty at the optimum
+    return fit_structure(s, runs, max_iterations=iterations, z0=z, stall_rtol=STALL_RTOL)
 
 
 def screen_terms(current: IdentificationResult, runs: list[RunData], candidates: list[EffectTerm],
@@ -145,42 +166,72 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     t_start = time.perf_counter()
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     structure, notes = build_structure(cfg, data)
-    runs = prepare_runs(data, cfg.spec.identification.sample_rate_hz, run_names)
-    floor = estimate_noise_floor(runs)
+    rate = cfg.spec.identification.sample_rate_hz
+    fit_data, held_data = split_later_fraction(data, settings.validation_fraction, run_names)
+    whole = prepare_runs(fit_data, rate, None, settings.drive_timing)
+    floor = estimate_noise_floor(whole)
     progress = None if quiet else print_progress("  base ")
-    say(f"close-loop: {len(runs)} runs, noise floor {floor:.3e} rad^2; fitting the base model")
+    say(f"close-loop: {len(whole)} runs (the later {100 * settings.validation_fraction:.0f} % of each held out), "
+        f"noise floor {floor:.3e} rad^2; fitting the base model")
     prior = structure.values()
-    base = fit_structure(structure, runs, max_iterations=settings.max_iterations, progress=progress)
+    base, runs, plan = plan_stages(
+        structure, fit_data, None, rate, floor,
+        lambda s, r: fit_structure(s, r, max_iterations=settings.max_iterations, progress=progress,
+                                   stall_rtol=STALL_RTOL),
+        settings.horizon_s, settings.drive_timing, say=say)
+    notes = notes + [plan.describe()]
     base.notes = notes
-    current = base
+    held_runs = []
+    if held_data.runs:
+        h = plan.horizon_s
+        held_runs = prepare_runs(held_data, rate, None, settings.drive_timing,
+                                 None if h is None else h + settings.ic_window_s)
+
+    def heldout(res: IdentificationResult) -> float | None:
+        return heldout_rms(res.structure, res.values, held_runs, settings.ic_window_s) if held_runs else None
+
+    base_held = heldout(base)
+    # the F_cr a perfect model reaches with this many unknowns (each segment's state absorbs
+    # some noise): floor x (1 - unknowns / residuals), the reference of every test below
+    m, p = base.problem.n_residuals, base.problem.n_unknowns
+    floor_eff = floor * max(1.0 - p / m, 0.05)
+    current, current_held = base, base_held
     accepted: list[EffectTerm] = []
     rounds: list[dict] = []
     forced = data.amplitude_nm is not None
-    while len(accepted) < settings.max_effects and current.fcr > settings.floor_factor * floor:
+    while len(accepted) < settings.max_effects and current.fcr > settings.floor_factor * floor_eff:
         candidates = current.structure.candidate_terms(forced)
-        ranked = screen_terms(current, runs, candidates, floor, settings.screen_iterations, settings.workers)
+        ranked = screen_terms(current, runs, candidates, floor_eff, settings.screen_iterations, settings.workers)
         say(f"  F_cr {current.fcr:.3e} = {current.fcr / floor:.2f} x floor; best: " +
             ", ".join(f"{d['term'].label()} {d['score']:.2f}" for d in ranked[:5]))
         cand = ranked[0]
         fit = refit_from_three_starts(current, prior, cand, runs, settings.max_iterations, settings.workers)
-        say(f"    + {cand['term'].label()}: F_cr {fit.fcr:.3e}")
-        excess = current.fcr - floor
+        fit_held = heldout(fit)
+        say(f"    + {cand['term'].label()}: F_cr {fit.fcr:.3e}" +
+            ("" if fit_held is None else f", held-out RMS {current_held:.3e} -> {fit_held:.3e} rad"))
+        excess = current.fcr - floor_eff
         share = (current.fcr - fit.fcr) / excess if excess > 0 else 0.0
         drop = 1.0 - fit.fcr / current.fcr
+        held_ok = fit_held is None or current_held is None or fit_held < current_held
         rounds.append({"fcr_before": current.fcr,
                        "ranked": [{k: v for k, v in d.items() if k not in ("term", "structure", "z")}
                                   for d in ranked],
                        "chosen": cand["term"].to_json(), "fcr_chosen": fit.fcr,
-                       "explained_share": share, "fcr_drop": drop})
+                       "explained_share": share, "fcr_drop": drop,
+                       "heldout_rms_before": current_held, "heldout_rms_after": fit_held,
+                       "kept": bool((share >= settings.min_share or drop >= settings.min_drop) and held_ok)})
         if share < settings.min_share and drop < settings.min_drop:
             say(f"  no significant addition (best {cand['term'].label()}: {100 * share:.0f} % of the excess, "
                 f"F_cr {100 * drop:.0f} % lower)")
             break
+        if not held_ok:
+            say(f"  {cand['term'].label()} lowers F_cr but not the held-out error: not kept")
+            break
         accepted.append(cand["term"])
-        current = fit
+        current, current_held = fit, fit_held
         current.notes = notes
         say(f"  added {cand['term'].label()}: F_cr {current.fcr:.3e} ({current.fcr / floor:.2f} x floor)")
-    explained = current.fcr <= settings.floor_factor * floor
+    explained = current.fcr <= settings.floor_factor * floor_eff
     if not accepted:
         verdict = "none" if explained else "unexplained"
     else:
@@ -188,4 +239,4 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     loc = None if explained else localise(current, runs)
     partial = [] if explained else list(accepted)
     return CloseLoopResult(base, current, accepted if explained else [], verdict, floor, rounds, loc, partial,
-                           time.perf_counter() - t_start)
+                           time.perf_counter() - t_start, plan, base_held, current_held, floor_eff)

@@ -17,7 +17,7 @@ from ..residual_plots import plot_state_bins, plot_whiteness  # noqa: E402
 from ..residuals import run_diagnostics  # noqa: E402
 from .closeloop import CloseLoopResult  # noqa: E402
 from .model_yaml import model_document, write_model_yaml  # noqa: E402
-from .report import markdown_parameters, parameter_table, plot_residual_series, run_table  # noqa: E402
+from .report import MAX_PANELS, markdown_parameters, parameter_table, plot_residual_series, run_table  # noqa: E402
 
 
 def plot_decay(base_series: dict, final_series: dict, path: Path, tail_fraction: float = 0.3) -> Path:
@@ -48,15 +48,15 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
     final_runs, final_series = run_table(res.final)
     pick = next((k for k, s in enumerate(res.base.problem.runs) if s.kind == "decaying"), 0)
     plot_decay(base_series[pick], final_series[pick], out / "fig5_decay.png")
-    plot_residual_series(base_series, out / "residuals_before.png", "residuals of the base model")
-    plot_residual_series(final_series, out / "residuals_after.png", "residuals of the final model")
+    plot_residual_series(base_series[:MAX_PANELS], out / "residuals_before.png", "residuals of the base model")
+    plot_residual_series(final_series[:MAX_PANELS], out / "residuals_after.png", "residuals of the final model")
     # diagnostics of the base model on the run that points best at the effect
     run = res.base.problem.runs[pick]
     s = base_series[pick]
     dt = float(np.median(np.diff(run.t)))
     omega = np.gradient(s["psi_model"], dt, axis=0)
     period = 1.0 / run.frequency_hz if run.frequency_hz and run.u is not None else None
-    model = res.base.structure.chain_model(res.base.values, run.u_t, run.u_full)
+    model = res.base.structure.chain_model(res.base.values, run.u_t, run.u_full, run.switch_s, run.levels)
     torque = None if run.u is None else np.array([model.forcing.value(tk) for tk in run.t])
     diag = run_diagnostics(run.t, s["psi_meas"], s["psi_model"], omega, run.u, torque, model, period)
     plot_whiteness(diag, out / "whiteness_before.png")
@@ -68,6 +68,7 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
         "fcr_before": res.base.fcr,
         "fcr_after": res.final.fcr,
         "noise_floor_estimate": res.noise_floor,
+        "noise_floor_with_unknowns": res.floor_with_unknowns,
         "fcr_after_over_floor": res.final.fcr / res.noise_floor if res.noise_floor > 0 else None,
         "effects_ranked": ranked,
         "partial_effects": [t.to_json() for t in res.partial],
@@ -80,6 +81,10 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
         "fit_percent_after": {r["name"]: r["fit_percent"] for r in final_runs},
         "rounds": res.rounds,
         "seconds": res.seconds,
+        "shooting": None if res.plan is None else res.plan.to_json(),
+        "validation": {"protocol": "later fraction of every fit run; state fitted to the first ic_window_s of "
+                                   "each window, the next horizon scored",
+                       "heldout_rms_before": res.heldout_before, "heldout_rms_after": res.heldout_after},
         "notes": res.base.notes,
         "diagnostics_base": {
             "run": run.name,
@@ -103,6 +108,13 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
           f"- F_cr before {res.base.fcr:.4e} rad², after {res.final.fcr:.4e} rad², noise floor "
           f"{res.noise_floor:.4e} rad² (after / floor = {res.final.fcr / res.noise_floor:.2f})",
           f"- {res.seconds:.1f} s in all"]
+    if res.heldout_before is not None:
+        md.append(f"- held-out RMS (later part of every run, state from its first samples): "
+                  f"{res.heldout_before:.4e} rad before, {res.heldout_after:.4e} rad after")
+    for r in res.rounds:
+        md.append(f"- step: {r['chosen']} F_cr {r['fcr_before']:.4e} -> {r['fcr_chosen']:.4e} rad², held-out "
+                  f"{_fmt(r.get('heldout_rms_before'))} -> {_fmt(r.get('heldout_rms_after'))} rad: "
+                  f"{'kept' if r.get('kept') else 'not kept'}")
     if res.partial:
         md.append(f"- partial improvement by {', '.join(t.label() for t in res.partial)} did not reach the floor: "
                   "not claimed as the missing effect")
@@ -129,3 +141,40 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
            "![whiteness](whiteness_before.png)", "", "![state bins](state_bins_before.png)", ""]
     (out / "report.md").write_text("\n".join(md))
     return doc
+
+
+def _fmt(x: float | None) -> str:
+    return "-" if x is None else f"{x:.4e}"
+
+
+#: the held-out protocols of report.json "holdout": name -> predict() options
+HOLDOUT_PROTOCOLS = {"default": {}, "ic_window_0.05": {"ic_window_s": 0.05}}
+
+
+def write_holdout(out: Path, data: ExperimentSet, held: list[str], drive_timing: str = "estimated") -> dict:
+    """Open-loop prediction RMS of the base, final and (if any) published model on the held-out
+    runs, under each protocol of HOLDOUT_PROTOCOLS; added to report.json ``holdout`` (the
+    default protocol's numbers at its top level, as before) and to report.md."""
+    from ..config import build_config, load_config
+    from ..predict import predict
+    from ..published import published_config
+
+    models = {"base": load_config(out / "base_model.yaml"), "final": load_config(out / "final_model.yaml")}
+    if (Path(data.folder) / "published_model.yaml").is_file():
+        models["published"] = build_config(published_config(data.folder, data.links))
+    hold: dict = {}
+    for key, cfg in models.items():
+        per = {name: predict(cfg, data, held, drive_timing=drive_timing, **opts)
+               for name, opts in HOLDOUT_PROTOCOLS.items()}
+        hold[key] = {"rms_rad": per["default"]["rms_rad"], "runs": per["default"]["runs"],
+                     "protocols": {name: {"rms_rad": v["rms_rad"], "protocol": v["protocol"]} for name, v in per.items()}}
+    doc = json.loads((out / "report.json").read_text())
+    doc["holdout"] = hold
+    (out / "report.json").write_text(json.dumps(doc, indent=2, default=float))
+    with open(out / "report.md", "a") as fh:
+        fh.write("\n## Held-out runs (open-loop prediction, RMS angle error)\n\n| model | "
+                 + " | ".join(f"{k} [rad]" for k in HOLDOUT_PROTOCOLS) + " |\n| --- |"
+                 + " ---: |" * len(HOLDOUT_PROTOCOLS) + "\n")
+        for k, v in hold.items():
+            fh.write(f"| {k} | " + " | ".join(f"{v['protocols'][p]['rms_rad']:.4e}" for p in HOLDOUT_PROTOCOLS) + " |\n")
+    return hold

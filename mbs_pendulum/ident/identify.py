@@ -124,6 +124,10 @@ class IdentificationResult:
     jacobian: np.ndarray | None = None
     #: ``multistart.summary`` of a multistart run (report.json "multistart"), else None
     multistart: dict | None = None
+    #: how the runs were cut (``shooting.HorizonPlan``), set by ``identify``
+    plan: object | None = None
+    #: the equation-error start's report, when the start came from the data
+    data_start: dict | None = None
 
     @property
     def fcr(self) -> float:
@@ -152,9 +156,9 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
     fitted = structure.with_values(values)
     if not uncertainty:
         return IdentificationResult(fitted, problem, fit, values, x0s_fit, {}, [], None)
-    J = problem.jacobian(fit.z)
+    J = problem.jacobian(fit.z, sparse=False)
     ic_names = [f"psi{i}_0" for i in range(1, problem.n + 1)] + [f"omega{i}_0" for i in range(1, problem.n + 1)]
-    ic_names += ["tau_m_0"] * structure.n_extra_states
+    ic_names += ["drive_shift_s", "drive_on_off_shift_s"][: problem.n_shift] + ["tau_m_0"] * structure.n_extra_states
     names = problem.free_names + [f"{r.name}:{s}" for r in runs for s in ic_names][: problem.n_unknowns - problem.n_model]
     unc = parameter_uncertainty(J, problem.residuals(fit.z), names, problem.z_scale())
     return IdentificationResult(fitted, problem, fit, values, x0s_fit, unc, [], J)
@@ -163,35 +167,57 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
 def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: str | None = None,
              resume: bool = False, quiet: bool = False, run_names: list[str] | None = None, starts: int = 1,
              spread: float = 0.3, seed: int = 0, workers: int | None = None,
-             scheduler: str | None = None) -> IdentificationResult:
+             scheduler: str | None = None, horizon_s: float | None = None, drive_timing: str = "estimated",
+             data_start: dict | None = None) -> IdentificationResult:
     """Identify cfg's structure on data; write model YAML, report.json, report.md, figures into out.
 
     ``starts`` > 1: multistart (``multistart``: the configured start plus starts - 1
     log-normal scatters of the free parameters by ``spread``, fitted as parallel jobs on
-    ``workers`` processes or the Dask ``scheduler``); the best one is polished and reported."""
+    ``workers`` processes or the Dask ``scheduler``); the best one is polished and reported.
+    ``horizon_s``: multiple-shooting horizon [s]; None: chosen from the data by continuation
+    (``shooting.plan_stages``; each stage checkpoints to ``checkpoint_stage<k>.json``).
+    ``drive_timing``: "estimated" or "zoh" (``drive_timing``). ``data_start``: the report of
+    the equation-error start, when the start came from the data (report.json ``start``)."""
+    from .closeloop import estimate_noise_floor
     from .report import write_identification_outputs
+    from .shooting import plan_stages
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     structure, notes = build_structure(cfg, data)
     ident = cfg.spec.identification
-    runs = prepare_runs(data, ident.sample_rate_hz, run_names)
+    rate = ident.sample_rate_hz
     optimizer = optimizer or ident.optimizer
     estimate_ic = ident.initial_conditions == "estimate"
     t0 = time.perf_counter()
     summary = None
-    z0 = None
-    if starts > 1:
-        from .multistart import run_multistart, summary as multistart_summary
+    say = (lambda s: None) if quiet else (lambda s: print(s, file=sys.stderr, flush=True))
+    floor = estimate_noise_floor(prepare_runs(data, rate, run_names, drive_timing))
+    stage = {"k": 0}
 
-        records = run_multistart(structure, runs, optimizer, ident.max_iterations, estimate_ic, out, starts,
-                                 spread, seed, workers, scheduler, resume, quiet)
-        summary = multistart_summary(records)
-        z0 = np.array(records[0]["z"], float)
-        resume = False  # the polish starts from the best start, not from an older checkpoint
-    res = fit_structure(structure, runs, optimizer, ident.max_iterations, estimate_ic,
-                        out / "checkpoint.json", resume, None if quiet else print_progress(), z0=z0)
-    res.notes = notes
+    def fit(s: ModelStructure, runs: list[RunData]) -> IdentificationResult:
+        nonlocal summary
+        stage["k"] += 1
+        z0 = None
+        res_resume = resume
+        if starts > 1 and stage["k"] == 1:
+            from .multistart import run_multistart, summary as multistart_summary
+
+            records = run_multistart(s, runs, optimizer, ident.max_iterations, estimate_ic, out, starts,
+                                     spread, seed, workers, scheduler, resume, quiet)
+            summary = multistart_summary(records)
+            z0 = np.array(records[0]["z"], float)
+            res_resume = False  # the polish starts from the best start, not from an older checkpoint
+        return fit_structure(s, runs, optimizer, ident.max_iterations, estimate_ic,
+                             out / f"checkpoint_stage{stage['k']}.json", res_resume,
+                             None if quiet else print_progress(), z0=z0)
+
+    # multistart fits at one horizon (the start model's), so that its starts compare
+    res, runs, plan = plan_stages(structure, data, run_names, rate, floor, fit, horizon_s, drive_timing, say=say,
+                                  max_stages=1 if starts > 1 else 3)
+    res.notes = notes + [plan.describe()]
+    res.plan = plan
+    res.data_start = data_start
     if summary:
         res.multistart = summary
         res.notes.append(f"multistart: {summary['starts']} starts (spread {spread:g}), best F_cr "

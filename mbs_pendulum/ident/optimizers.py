@@ -109,8 +109,10 @@ def least_squares_fit(problem: IdentificationProblem, z0: np.ndarray, max_iterat
 
     lo, hi = problem.bounds()
     remaining = max(1, max_iterations - done_iters)
+    # multiple shooting: a sparse Jacobian (problem.jacobian), solved by LSMR in the trust region
+    solver = {"tr_solver": "lsmr"} if problem.estimate_initial_conditions and z0.size > problem.SPARSE_ABOVE else {}
     sol = least_squares(problem.residuals, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
-                        ftol=ftol, xtol=1e-10, gtol=1e-12, max_nfev=remaining + 2, callback=stalled)
+                        ftol=ftol, xtol=1e-10, gtol=1e-12, max_nfev=remaining + 2, callback=stalled, **solver)
     seconds = secs0 + time.perf_counter() - t_start
     f = problem.fcr(sol.x)
     checkpoint.save(method="least_squares", z=sol.x, fcr=f, iterations=state["it"], history=history,

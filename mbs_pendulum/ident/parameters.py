@@ -18,7 +18,7 @@ import numpy as np
 
 from analytic import ChainModel, JointResistance, LumpedChain, RecordedForcing, physical_from_lumped
 from analytic.dynamics import Effects
-from analytic.forcing import Forcing
+from analytic.forcing import Forcing, SwitchedForcing
 
 UNITS = {"B": "kg m^2", "N": "kg m^2", "M": "N m", "T": "N m", "c": "N m s", "eps": "s", "Ts": "N m",
          "vs": "rad/s", "mu": "m", "kd": "N m s^2", "T_lag": "s", "dq": "N m", "delta": "rad",
@@ -260,16 +260,22 @@ class ModelStructure:
         return Effects(n, ts, vs, mu, self.tail_mass_kg, np.append(lumped.length_m[:-1], 0.0), ks, p0, kd, lag,
                        self.gravity_mps2)
 
-    def forcing(self, v: dict[str, float], t: np.ndarray, u: np.ndarray | None) -> Forcing:
+    def forcing(self, v: dict[str, float], t: np.ndarray, u: np.ndarray | None,
+                switch_s: np.ndarray | None = None, levels: np.ndarray | None = None) -> Forcing:
+        """The drive M_e = q u + dq |u| [N m]: switching at ``switch_s`` [s] between ``levels``
+        when given (sub-sample switch instants), else the zero-order hold of the record (t, u)."""
         from analytic import NoForcing
 
         if u is None or self.amplitude_nm is None:
             return NoForcing()
+        if switch_s is not None and levels is not None:
+            return SwitchedForcing(switch_s, levels, self.amplitude_nm, v.get("dq", 0.0))
         return RecordedForcing(t, u, self.amplitude_nm, v.get("dq", 0.0))
 
     def sensor_offset(self, v: dict[str, float]) -> np.ndarray:
         return np.array([v.get(f"delta{k}", 0.0) for k in range(1, self.n + 1)])
 
-    def chain_model(self, v: dict[str, float], t: np.ndarray, u: np.ndarray | None) -> ChainModel:
+    def chain_model(self, v: dict[str, float], t: np.ndarray, u: np.ndarray | None,
+                    switch_s: np.ndarray | None = None, levels: np.ndarray | None = None) -> ChainModel:
         L = self.lumped(v)
-        return ChainModel(L, self.resistance(v), self.forcing(v, t, u), self.effects(v, L))
+        return ChainModel(L, self.resistance(v), self.forcing(v, t, u, switch_s, levels), self.effects(v, L))

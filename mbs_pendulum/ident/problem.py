@@ -2,7 +2,11 @@
 
 Unknowns z (scaled): the free model parameters (value / scale) and, per run, the initial
 state (psi_0 / 0.01 rad, psi_dot_0 / 0.1 rad/s; with motor lag also the drive torque
-tau_m,0 / 0.1 N m, since a record may start during the drive's transient) as in the paper. Residual of run k at its
+tau_m,0 / 0.1 N m, since a record may start during the drive's transient) as in the paper. For forced
+data each run also has two drive timing shifts / 1 ms: the square wave's switch instants move
+by dt_k, its switches on or off (to or from u = 0) by dt'_k, each bounded to half a sample (the record shows a switch only in the interval before the first
+sample that shows it; at a whole number of samples per period the transitions cannot place it
+better, the angles can). Block layout per run: (psi_0, psi_dot_0, [dt_k, dt'_k], [tau_m,0]). Residual of run k at its
 samples t_kl: e_kl = psi_model(t_kl) + delta - psi_meas(t_kl) [rad] (delta: sensor offsets).
 
     F_cr = sum_{k,l,i} e_kli^2 / (number of samples x channels)   [rad^2]
@@ -27,6 +31,8 @@ from .parameters import ModelStructure
 ANGLE_SCALE_RAD = 0.01
 RATE_SCALE_RAD_S = 0.1
 TORQUE_SCALE_NM = 0.1
+SHIFT_SCALE_S = 1e-3
+SHIFT_FD_S = 1e-5
 FAILED_RESIDUAL_RAD = 1.0
 
 
@@ -43,6 +49,17 @@ class RunData:
     frequency_hz: float | None = None
     u_t: np.ndarray | None = None  # times of the full-rate control record (switches kept exact)
     u_full: np.ndarray | None = None
+    #: the drive as switch instants [s] and control levels (len(switch_s) + 1), see ``drive_timing``;
+    #: None: the zero-order hold of (u_t, u_full)
+    switch_s: np.ndarray | None = None
+    levels: np.ndarray | None = None
+    #: per switch: 0 the square wave's own, 1 a switch to or from u = 0 (each group is shifted as one)
+    switch_group: np.ndarray | None = None
+    #: the run this one is a segment of (multiple shooting), else its own name
+    parent: str = ""
+
+    def __post_init__(self) -> None:
+        self.parent = self.parent or self.name
 
     @property
     def n_samples(self) -> int:
@@ -67,20 +84,66 @@ def initial_state_from_data(run: Run, n_fit: int = 20, max_window_s: float = 0.1
 
 
 def prepare_runs(data: ExperimentSet, sample_rate_hz: float | None = 100.0,
-                 names: list[str] | None = None) -> list[RunData]:
-    """Decimate each run to at most sample_rate_hz (keeping the first sample)."""
+                 names: list[str] | None = None, drive_timing: str = "estimated",
+                 horizon_s: float | None = None, shifts: dict[str, np.ndarray] | None = None) -> list[RunData]:
+    """Decimate each run to at most sample_rate_hz (keeping the first sample).
+
+    ``drive_timing``: "estimated" places the drive's switches inside the sample intervals
+    that show them (``drive_timing.drive_forcing``: eq. 4 fitted to all transitions for a
+    periodic run, interval midpoints otherwise); "zoh" holds the recorded u from each sample.
+    ``horizon_s``: multiple shooting — each run is cut into segments of about horizon_s
+    (``segment_runs``), each a RunData with its own initial state; None keeps whole runs.
+    ``shifts``: per run name, drive timing shifts [s] of its two switch groups found by an
+    earlier fit (``drive_shifts``), applied to the switch instants.
+    """
+    from .drive_timing import drive_schedule
+
     out = []
     for run in data.runs:
         if names is not None and run.name not in names:
             continue
-        dt = float(np.median(np.diff(run.t)))
-        stride = max(1, int(round(1.0 / (sample_rate_hz * dt)))) if sample_rate_hz else 1
-        sel = slice(None, None, stride)
-        out.append(RunData(run.name, run.t[sel].copy(), run.psi[sel].copy(),
-                           None if run.u is None else run.u[sel].copy(), initial_state_from_data(run),
-                           run.kind, run.frequency_hz,
-                           None if run.u is None else run.t.copy(), None if run.u is None else run.u.copy()))
+        switch_s = levels = group = None
+        if run.u is not None and data.amplitude_nm is not None:
+            switch_s, levels, group, _ = drive_schedule(run.t, run.u, run.frequency_hz if run.kind != "free" else None,
+                                                        drive_timing, data.alpha or 0.5)
+            if shifts and run.name in shifts and switch_s.size:
+                switch_s = np.sort(switch_s + np.asarray(shifts[run.name])[group])
+        pieces = [run] if horizon_s is None else segment_run(run, horizon_s)
+        for piece in pieces:
+            dt = float(np.median(np.diff(piece.t)))
+            stride = max(1, int(round(1.0 / (sample_rate_hz * dt)))) if sample_rate_hz else 1
+            sel = slice(None, None, stride)
+            out.append(RunData(piece.name, piece.t[sel].copy(), piece.psi[sel].copy(),
+                               None if piece.u is None else piece.u[sel].copy(), initial_state_from_data(piece),
+                               run.kind, run.frequency_hz,
+                               None if run.u is None else run.t.copy(), None if run.u is None else run.u.copy(),
+                               switch_s, levels, group, run.name))
     return out
+
+
+def segment_run(run: Run, horizon_s: float, min_samples: int = 8) -> list[Run]:
+    """Cut a run into consecutive segments of horizon_s [s] (multiple shooting windows).
+
+    Segments share their boundary sample; a remainder shorter than half a horizon joins the
+    last segment. Times stay those of the run (the drive's switch instants apply as they are).
+    Segment k is named ``<run>@<t_start>s``.
+    """
+    t = run.t
+    span = float(t[-1] - t[0])
+    if not horizon_s > 0 or horizon_s >= span:
+        return [run]
+    n_seg = max(1, int(span // horizon_s + (span % horizon_s >= 0.5 * horizon_s)))
+    edges = np.searchsorted(t, t[0] + horizon_s * np.arange(n_seg + 1))
+    edges[-1] = t.size
+    out = []
+    for a, b in zip(edges[:-1], edges[1:]):
+        b = min(int(b) + 1, t.size)  # include the boundary sample
+        if b - a < min_samples:
+            continue
+        out.append(Run(f"{run.name}@{t[a] - t[0]:.2f}s", t[a:b], run.psi[a:b],
+                       None if run.omega is None else run.omega[a:b], None if run.u is None else run.u[a:b],
+                       run.kind, run.frequency_hz, run.file))
+    return out or [run]
 
 
 @dataclass
@@ -92,6 +155,8 @@ class IdentificationProblem:
     atol: float = 1e-11
     evaluations: float = 0.0  # in whole-data-set simulations
     max_steps_per_s: float = 20_000.0
+    #: fit a drive timing shift per run (forced data with switch instants)
+    fit_drive_shift: bool = True
     _cache: dict = field(default_factory=dict, repr=False)
 
     # ---- unknowns
@@ -108,9 +173,22 @@ class IdentificationProblem:
         return len(self.structure.free)
 
     @property
+    def n_shift(self) -> int:
+        """2 when the runs' drive timing is fitted (forced data with switch instants), else 0."""
+        return 2 * int(self.fit_drive_shift and self.structure.amplitude_nm is not None
+                       and any(r.switch_s is not None and r.switch_s.size for r in self.runs))
+
+    @property
     def n_ic(self) -> int:
-        """Initial-state entries per run: 2n (+1 with motor lag)."""
-        return 2 * self.n + self.structure.n_extra_states
+        """Per-run unknowns: 2n initial states (+1 drive shift, +1 with motor lag)."""
+        return 2 * self.n + self.n_shift + self.structure.n_extra_states
+
+    def _split(self, x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A run's block -> (state for the integrator, drive shifts [s] of the switch groups)."""
+        m, k = 2 * self.n, self.n_shift
+        if not k:
+            return x0, np.zeros(2)
+        return np.concatenate([x0[:m], x0[m + k:]]), x0[m:m + k]
 
     @property
     def n_unknowns(self) -> int:
@@ -122,6 +200,7 @@ class IdentificationProblem:
 
     def ic_scale(self) -> np.ndarray:
         return np.concatenate([np.full(self.n, ANGLE_SCALE_RAD), np.full(self.n, RATE_SCALE_RAD_S),
+                               np.full(self.n_shift, SHIFT_SCALE_S),
                                np.full(self.structure.n_extra_states, TORQUE_SCALE_NM)])
 
     def _full_ic(self, k: int, x0: np.ndarray) -> np.ndarray:
@@ -130,11 +209,13 @@ class IdentificationProblem:
         if x0.size >= self.n_ic:
             return x0[: self.n_ic]
         run = self.runs[k]
+        m = 2 * self.n
+        shift = list(x0[m:m + self.n_shift]) if x0.size >= m + self.n_shift else [0.0] * self.n_shift
         extra = []
         if self.structure.n_extra_states:
             u0 = 0.0 if run.u is None else float(run.u[0])
             extra = [(self.structure.amplitude_nm or 0.0) * u0]
-        return np.concatenate([x0, extra])
+        return np.concatenate([x0[:m], shift[: self.n_shift], extra])
 
     def z_scale(self) -> np.ndarray:
         s = [p.scale for p in self.structure.free]
@@ -166,16 +247,29 @@ class IdentificationProblem:
         lo = [p.lower / p.scale for p in self.structure.free]
         hi = [p.upper / p.scale for p in self.structure.free]
         if self.estimate_initial_conditions:
-            k = self.n_ic * len(self.runs)
-            lo += [-np.inf] * k
-            hi += [np.inf] * k
+            for run in self.runs:
+                half = np.inf
+                if self.n_shift:
+                    t_rec = run.u_t if run.u_t is not None else run.t
+                    half = 0.5 * float(np.median(np.diff(t_rec))) / SHIFT_SCALE_S
+                block_lo = [-np.inf] * self.n_ic
+                block_hi = [np.inf] * self.n_ic
+                for j in range(self.n_shift):
+                    block_lo[2 * self.n + j], block_hi[2 * self.n + j] = -half, half
+                lo += block_lo
+                hi += block_hi
         return np.array(lo), np.array(hi)
 
     # ---- model evaluation
     def simulate_run(self, k: int, values: dict[str, float], x0: np.ndarray) -> np.ndarray:
         """Model angles (with sensor offsets) at run k's samples; NaN where the run failed."""
         run = self.runs[k]
-        model = self.structure.chain_model(values, run.u_t, run.u_full)
+        x0, shift = self._split(np.asarray(x0, float))
+        switch_s = run.switch_s
+        if switch_s is not None and np.any(shift):
+            group = run.switch_group if run.switch_group is not None else np.zeros(switch_s.size, dtype=int)
+            switch_s = np.sort(switch_s + shift[group])
+        model = self.structure.chain_model(values, run.u_t, run.u_full, switch_s, run.levels)
         self.evaluations += run.duration_s / self.total_duration_s
         out = np.full((run.n_samples, self.n), np.nan)
         try:
@@ -223,12 +317,23 @@ class IdentificationProblem:
         r = self.residuals(z)
         return float(r @ r / r.size)
 
-    def jacobian(self, z: np.ndarray, rel_step: float = 1e-6, columns: list[int] | None = None) -> np.ndarray:
+    #: above this many unknowns the Jacobian is returned sparse (multiple shooting: each
+    #: segment's state touches only its own rows) and the solver works on it by LSMR
+    SPARSE_ABOVE = 150
+
+    def jacobian(self, z: np.ndarray, rel_step: float = 1e-6, columns: list[int] | None = None,
+                 sparse: bool | None = None):
         """Forward differences, h_i = rel_step max(|z_i|, 1) in scaled units (only ``columns``
-        if given; the others stay zero)."""
+        if given; the others stay zero). ``sparse`` (default: more than SPARSE_ABOVE unknowns
+        with estimated initial states): a ``scipy.sparse.csr_matrix`` — the model columns
+        dense, each run's block only on its own rows — else a dense array."""
         r0 = self.residuals(z)
         values, x0s = self.unpack(z)
-        J = np.zeros((r0.size, z.size))
+        if sparse is None:
+            sparse = self.estimate_initial_conditions and z.size > self.SPARSE_ABOVE
+        m = r0.size
+        dense = np.zeros((m, self.n_model if sparse else z.size))
+        rows, cols, vals = [], [], []
         lo, hi = self.bounds()
         offsets = np.cumsum([0] + [r.n_samples * self.n for r in self.runs])
         steps = self.fd_steps(rel_step)
@@ -244,20 +349,41 @@ class IdentificationProblem:
                 if not self._valid(vp):
                     continue
                 rp = np.concatenate([self.run_residual(k, vp, x0s[k]) for k in range(len(self.runs))])
-                J[:, i] = (rp - r0) / h
+                dense[:, i] = (rp - r0) / h
             else:
                 k = (i - self.n_model) // self.n_ic
                 _, x0p = self.unpack(zp)
                 rk = self.run_residual(k, values, x0p[k])
-                J[offsets[k]:offsets[k + 1], i] = (rk - r0[offsets[k]:offsets[k + 1]]) / h
-        return J
+                col = (rk - r0[offsets[k]:offsets[k + 1]]) / h
+                if sparse:
+                    rows.append(np.arange(offsets[k], offsets[k + 1]))
+                    cols.append(np.full(col.size, i))
+                    vals.append(col)
+                else:
+                    dense[offsets[k]:offsets[k + 1], i] = col
+        if not sparse:
+            return dense
+        from scipy.sparse import coo_matrix
+
+        r_d, c_d = np.nonzero(dense)
+        rr = np.concatenate([r_d] + rows)
+        cc = np.concatenate([c_d] + cols)
+        vv = np.concatenate([dense[r_d, c_d]] + vals)
+        return coo_matrix((vv, (rr, cc)), shape=(m, z.size)).tocsr()
 
     def fd_steps(self, rel_step: float) -> np.ndarray:
-        """Per-unknown step: relative (x max(|z|, 1)) or a parameter's absolute fd_step (scaled)."""
+        """Per-unknown step: relative (x max(|z|, 1)) or a parameter's absolute fd_step (scaled).
+        A drive shift steps by SHIFT_FD_S: the integrator restarts at every switch, so a
+        nanosecond's change is lost in its error (~ rtol), while 10 us moves the angles by
+        ~1e-5 rad, far above it, and the response is smooth in the switch time."""
         h = np.full(self.n_unknowns, rel_step)
         for i, p in enumerate(self.structure.free):
             if p.fd_step is not None:
                 h[i] = p.fd_step / p.scale
+        if self.estimate_initial_conditions and self.n_shift:
+            for k in range(len(self.runs)):
+                i = self.n_model + k * self.n_ic + 2 * self.n
+                h[i:i + self.n_shift] = SHIFT_FD_S / SHIFT_SCALE_S
         return h
 
     def per_run(self, z: np.ndarray) -> list[dict]:
@@ -270,3 +396,23 @@ class IdentificationProblem:
             out.append({"name": run.name, "t": run.t, "psi_meas": run.psi, "psi_model": sim, "residual": e,
                         "fcr": float(np.nanmean(e**2)), "x0": x0s[k]})
         return out
+
+
+def drive_shifts(problem: IdentificationProblem, x0s: list[np.ndarray]) -> dict[str, np.ndarray]:
+    """Per run (parent of its segments): for each switch group, the median of the fitted drive
+    shifts [s] of the segments that hold a switch of that group (a segment without one
+    leaves its shift at the start, 0)."""
+    if not problem.n_shift:
+        return {}
+    m = 2 * problem.n
+    by_run: dict[str, list[list[float]]] = {}
+    for run, x0 in zip(problem.runs, x0s):
+        groups = by_run.setdefault(run.parent, [[] for _ in range(problem.n_shift)])
+        if run.switch_s is None:
+            continue
+        inside = (run.switch_s > run.t[0]) & (run.switch_s < run.t[-1])
+        group = run.switch_group if run.switch_group is not None else np.zeros(run.switch_s.size, dtype=int)
+        for g in range(problem.n_shift):
+            if np.any(inside & (group == g)):
+                groups[g].append(float(x0[m + g]))
+    return {k: np.array([float(np.median(g)) if g else 0.0 for g in v]) for k, v in by_run.items()}

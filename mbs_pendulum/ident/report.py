@@ -31,6 +31,10 @@ def parameter_table(res: "IdentificationResult") -> list[dict]:
     return rows
 
 
+#: most runs (or shooting segments) drawn one panel each in a figure
+MAX_PANELS = 12
+
+
 def run_table(res: "IdentificationResult") -> tuple[list[dict], list[dict]]:
     """Per-run F_cr and fit % (NRMSE, per link), and the per-run series for figures."""
     series = res.problem.per_run(res.fit.z)
@@ -100,6 +104,8 @@ def identification_json(res: "IdentificationResult") -> dict:
         "history": res.fit.history,
         "notes": res.notes,
         **({"multistart": res.multistart} if getattr(res, "multistart", None) else {}),
+        "shooting": None if res.plan is None else res.plan.to_json(),
+        "start": res.data_start,
     }
 
 
@@ -118,8 +124,10 @@ def write_identification_outputs(res: "IdentificationResult", cfg: ChainConfig, 
     model = model_document(res.structure, res.values, cfg, f"{cfg.name}-identified", res.x0s[0],
                            f"identified on {data.folder}")
     write_model_yaml(out / "identified_model.yaml", model)
-    plot_runs(series, out / "model_vs_data.png", "identified model against the data")
-    plot_residual_series(series, out / "residuals.png", "residuals (model - data)")
+    shown = series[:MAX_PANELS]
+    more = "" if len(series) <= MAX_PANELS else f" (first {MAX_PANELS} of {len(series)} runs/segments)"
+    plot_runs(shown, out / "model_vs_data.png", "identified model against the data" + more)
+    plot_residual_series(shown, out / "residuals.png", "residuals (model - data)" + more)
     doc["files"] = ["identified_model.yaml", "model_vs_data.png", "residuals.png", "report.md"]
     (out / "report.json").write_text(json.dumps(doc, indent=2))
     md = [f"# Identification of `{cfg.name}` on `{data.folder}`", "",

@@ -1,0 +1,74 @@
+"""Initial states estimated from a short window of measured angles.
+
+As MATLAB's ``compare`` with an estimated initial condition: the state x0 = (psi_0,
+psi_dot_0) [rad, rad/s] at the window's first sample is the least-squares fit of the
+model's angles to the measured ones over the window,
+
+    x0 = argmin sum_{t_k in [t_0, t_0 + S]} |psi_model(t_k; x0) + delta - psi_meas(t_k)|^2
+
+(delta: the model's sensor offsets), started from the data's own estimate (the omega
+columns, or a cubic fit through the first samples). Used by ``predict --ic-window`` (those
+samples are then not scored) and by the predictability horizon of multiple shooting.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from analytic import ChainModel, IntegrationError, integrate
+
+#: smallest number of samples a window must hold to fix 2n initial states
+MIN_WINDOW_SAMPLES = 4
+
+
+def window_samples(t: np.ndarray, window_s: float, n_links: int) -> int:
+    """Samples of t inside [t_0, t_0 + window_s], at least max(MIN_WINDOW_SAMPLES, n_links + 2)."""
+    k = int(np.searchsorted(t, t[0] + window_s, side="right"))
+    return int(min(t.size, max(k, MIN_WINDOW_SAMPLES, n_links + 2)))
+
+
+def fit_initial_state(model: ChainModel, t: np.ndarray, psi: np.ndarray, x_guess: np.ndarray,
+                      offset_rad: np.ndarray | None = None, window_s: float = 0.05,
+                      rtol: float = 1e-9, atol: float = 1e-11) -> np.ndarray:
+    """Initial state [rad, rad/s] (2n,) at t[0] fitted to psi [rad] over the first window_s [s].
+
+    Parameters
+    ----------
+    model : ChainModel
+        The model (its forcing already built for this record).
+    t : ndarray, shape (N,)
+        Sample times [s] of the record starting at the window.
+    psi : ndarray, shape (N, n)
+        Measured angles [rad].
+    x_guess : ndarray, shape (2n,)
+        Starting estimate (e.g. ``problem.initial_state_from_data``).
+    offset_rad : ndarray, optional
+        Sensor offsets delta [rad] (the sensors read psi + delta).
+    window_s : float
+        Window length S [s].
+
+    Returns
+    -------
+    ndarray, shape (2n,)
+        The fitted state; the guess itself if the fit fails.
+    """
+    n = model.n_links
+    k = window_samples(t, window_s, n)
+    tw, yw = t[:k], psi[:k] - (0.0 if offset_rad is None else offset_rad)
+    x_guess = np.asarray(x_guess, float)[: 2 * n]
+    scale = np.concatenate([np.full(n, 1e-2), np.full(n, 1e-1)])
+
+    def resid(z: np.ndarray) -> np.ndarray:
+        try:
+            sim = integrate(model, z * scale, tw, rtol=rtol, atol=atol, max_steps=200_000).psi
+        except IntegrationError:
+            return np.full(yw.size, 1.0)
+        return (sim - yw).ravel()
+
+    try:
+        sol = least_squares(resid, x_guess / scale, method="lm", xtol=1e-10, ftol=1e-12, max_nfev=40 * (2 * n + 1))
+    except (ValueError, FloatingPointError):
+        return x_guess
+    x = sol.x * scale
+    return x if np.all(np.isfinite(x)) else x_guess

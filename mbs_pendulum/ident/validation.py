@@ -1,0 +1,69 @@
+"""Held-out validation inside the loop: the later fraction of every run.
+
+close-loop fits on the first (1 - f) of each run and keeps the last fraction f
+(default 0.25) aside. A model is scored there by its prediction error: the held-out part
+is cut into windows of S + H seconds (S = ``ic_window_s``, H the fit's shooting horizon,
+or the whole held-out part for single shooting); in each the state is fitted to the first S
+seconds of angles (``ic_window.fit_initial_state``) and the RMS angle error over the next
+H seconds is scored — the same protocol as ``predict --ic-window S --horizon H``.
+
+Holding out the later part of every run (rather than whole runs) keeps every frequency
+and every kind of run in both halves: a paper-design set has only six runs, and a run left
+out whole would leave the fit without its frequency.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from analytic import IntegrationError, integrate
+
+from ..data import ExperimentSet, Run
+from .ic_window import fit_initial_state, window_samples
+from .parameters import ModelStructure
+from .problem import RunData
+
+DEFAULT_FRACTION = 0.25
+DEFAULT_IC_WINDOW_S = 0.05
+
+
+def split_later_fraction(data: ExperimentSet, fraction: float,
+                         names: list[str] | None = None) -> tuple[ExperimentSet, ExperimentSet]:
+    """(fit part, held-out part): each run's samples before and after (1 - fraction) of its span."""
+    fit_runs, held_runs = [], []
+    for run in data.runs:
+        if names is not None and run.name not in names:
+            continue
+        t_cut = run.t[0] + (1.0 - fraction) * (run.t[-1] - run.t[0])
+        k = int(np.searchsorted(run.t, t_cut))
+        fit_runs.append(_slice(run, 0, k + 1))
+        if fraction > 0 and run.t.size - k >= 8:
+            held_runs.append(_slice(run, k, run.t.size))
+    return replace(data, runs=fit_runs), replace(data, runs=held_runs)
+
+
+def _slice(run: Run, a: int, b: int) -> Run:
+    return replace(run, t=run.t[a:b], psi=run.psi[a:b], omega=None if run.omega is None else run.omega[a:b],
+                   u=None if run.u is None else run.u[a:b])
+
+
+def heldout_rms(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
+                ic_window_s: float = DEFAULT_IC_WINDOW_S) -> float:
+    """RMS angle error [rad] of the model's predictions on held-out windows (``runs``, e.g.
+    ``prepare_runs(held, rate, horizon_s=S + H)``), the first ic_window_s of each not scored."""
+    offset = structure.sensor_offset(values)
+    sq, count = 0.0, 0
+    for run in runs:
+        model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
+        x0 = fit_initial_state(model, run.t, run.psi, run.x0, offset, ic_window_s)
+        k = window_samples(run.t, ic_window_s, structure.n)
+        try:
+            sim = integrate(model, x0, run.t, rtol=1e-9, atol=1e-11, max_steps=2_000_000).psi
+            e = (sim + offset - run.psi)[k:]
+        except IntegrationError:
+            e = np.full((run.n_samples - k, structure.n), 1.0)
+        sq += float(np.sum(e**2))
+        count += e.size
+    return float(np.sqrt(sq / count)) if count else float("nan")

@@ -1,0 +1,79 @@
+"""Multiple shooting on a chaotic record (issue 9, item 3): a free double pendulum swinging
+from large angles, recorded with noise, identified from a start several per cent off.
+Single shooting over the whole record fails (a few per cent of model error part the
+trajectories within a few Lyapunov times); the horizon chosen from the data reaches the
+noise floor."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analytic import integrate
+from mbs_pendulum.config import build_config
+from mbs_pendulum.data import read_experiments, write_manifest, write_run_csv
+from mbs_pendulum.ident.closeloop import estimate_noise_floor
+from mbs_pendulum.ident.identify import build_structure, fit_structure
+from mbs_pendulum.ident.problem import prepare_runs, segment_run
+from mbs_pendulum.ident.shooting import plan_stages
+
+FLOOR_FACTOR = 1.5
+RATE_HZ = 100.0
+
+
+def double_doc(scale: float = 1.0) -> dict:
+    """A 2-link rig in physical form: moderate joint friction, as the Multi-Arm pendulum."""
+    return {"name": "double", "gravity_mps2": 9.81,
+            "chain": {"links": [{"mass_kg": 0.10 * scale, "com_m": 0.10, "inertia_com_kgm2": 4.5e-4 * scale,
+                                 "length_m": 0.17},
+                                {"mass_kg": 0.14, "com_m": 0.115 * scale, "inertia_com_kgm2": 1.25e-3,
+                                 "length_m": 0.25}]},
+            "resistance": {"units": "si", "convention": "per_joint", "dry_torque": [1.5e-3, 6e-4],
+                           "eps_s": [60.0, 60.0], "viscous": [2.5e-4, 2e-5]},
+            "forcing": {"type": "none"}}
+
+
+@pytest.fixture(scope="module")
+def chaotic_rig(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("chaotic")
+    truth = build_config(double_doc())
+    rng = np.random.default_rng(7)
+    entries = []
+    for k, (a, b) in enumerate(((2.2, 2.8), (-1.9, 2.6))):
+        t = np.arange(0.0, 6.0 + 1e-9, 1.0 / RATE_HZ)
+        psi = integrate(truth.model, np.array([a, b, 0.0, 0.0]), t, rtol=1e-11, atol=1e-13).psi
+        psi = psi + rng.normal(0.0, 1e-3, psi.shape)
+        write_run_csv(folder / f"swing_{k}.csv", t, psi)
+        entries.append({"name": f"swing_{k}", "file": f"swing_{k}.csv", "kind": "free"})
+    write_manifest(folder, 2, entries, rig="virtual chaotic double pendulum", sample_rate_hz=RATE_HZ,
+                   amplitude_nm=None)
+    return folder
+
+
+def test_segments_cover_the_run(chaotic_rig: Path) -> None:
+    run = read_experiments(chaotic_rig).runs[0]
+    segs = segment_run(run, 0.7)
+    assert len(segs) == 9  # 6 s / 0.7 s = 8.6: the remainder of 0.4 s is a segment of its own
+    assert segs[0].t[0] == run.t[0] and segs[-1].t[-1] == run.t[-1]
+    for a, b in zip(segs[:-1], segs[1:]):
+        assert a.t[-1] == b.t[0]  # consecutive windows share their boundary sample
+
+
+def test_chaotic_record_needs_short_horizons(chaotic_rig: Path) -> None:
+    data = read_experiments(chaotic_rig)
+    start = build_config(double_doc(scale=1.05))  # masses, inertia and COM 5 % off
+    structure, _ = build_structure(start, data)
+    assert structure.gauge == "M1"
+    floor = estimate_noise_floor(prepare_runs(data, RATE_HZ))
+
+    def fit(s, runs):
+        return fit_structure(s, runs, max_iterations=30, uncertainty=False)
+
+    single = fit(structure, prepare_runs(data, RATE_HZ))
+    assert single.fcr > 10 * floor  # single shooting is lost on the chaotic record
+    res, runs, plan = plan_stages(structure, data, None, RATE_HZ, floor, fit)
+    assert plan.source == "data" and plan.horizon_s is not None and plan.horizon_s < 3.0
+    assert len(runs) > 2 * len(data.runs)
+    assert res.fcr <= FLOOR_FACTOR * floor, (res.fcr / floor, plan.to_json())
