@@ -102,3 +102,8 @@ def test_cli_report_contract(offset_report: tuple[dict, Path]) -> None:
     assert any(p["standard_error"] is not None for p in doc["parameters_after"])
     assert (out / "report.md").is_file() and (out / "fig5_decay.png").is_file()
     assert load_config(out / "final_model.yaml").n_links == 3  # simulate accepts it
+    # issue 9: the start came from the data (no --model), held-out error before and after each step
+    assert doc["start"]["document"]["chain"]["lumped"]["units"] == "si"
+    assert doc["validation"]["heldout_rms_before"] > doc["validation"]["heldout_rms_after"] > 0
+    assert all({"heldout_rms_before", "heldout_rms_after", "kept"} <= set(r) for r in doc["rounds"])
+    assert doc["shooting"]["source"] == "data" and doc["noise_floor_with_unknowns"] <= doc["noise_floor_estimate"]

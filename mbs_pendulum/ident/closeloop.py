@@ -1,7 +1,15 @@
 """`close-loop`: identify, read the residual, add the missing effect that explains it, repeat.
 
-1. Fit the base structure (the config's, C1 by default) and estimate the noise floor from
-   the data alone (``residuals.noise_floor``: the F_cr a perfect model would reach).
+0. Hold out the later ``validation_fraction`` (default 1/4) of every run (``validation``):
+   effects are accepted on what the fit did not see.
+1. Fit the base structure (the config's, or the equation-error start from the data) by
+   continuation in the shooting horizon (``shooting.plan_stages``: short segments first,
+   longer while the model's predictions stay near its error level; whole runs for a
+   periodic rig, a few Lyapunov times for a chaotic one), with the drive's switch instants
+   estimated from the record and their timing fitted per run; estimate the noise floor
+   from the data alone (``residuals.noise_floor``: the F_cr a perfect model would reach).
+   Every comparison with the floor uses floor x (1 - unknowns / residuals), what a perfect
+   model reaches when each segment's state absorbs part of the noise.
 2. If F_cr <= ``floor_factor`` x floor, stop: verdict ``none``.
 3. Rank every library term not in the model by how much of the excess residual it
    explains: each candidate model is re-fitted for a few iterations from the current fit
@@ -10,13 +18,14 @@
    the measured share of the excess above the noise floor. (A linearised score test at
    zero amplitude is cheaper but was found to mislead: once the base fit has bent other
    parameters to mimic the missing term, every candidate's predicted share was ~0.3.)
-4. Re-fit the best candidate in full from three starts — the current fit, and the prior
-   model's values with the new term at its screened value and 'off' (the base fit may
-   have bent T, c, eps to mimic the missing term and trap a warm start in a local
-   minimum) — and keep the better one if it explains at
-   least ``min_share`` of the excess or lowers F_cr by at least ``min_drop`` (relative;
-   on real data the floor may be out of reach, and a 10 % drop over thousands of samples
-   is no accident); else stop.
+4. Re-fit the best candidate from three starts — the current fit, and the prior model's
+   values with the new term at its screened value and 'off' (the base fit may have bent
+   T, c, eps to mimic the missing term and trap a warm start in a local minimum) — each
+   briefly, the best to convergence; keep it if it explains at least ``min_share`` of the
+   excess or lowers F_cr by at least ``min_drop`` (relative; on real data the floor may be
+   out of reach, and a 10 % drop over thousands of samples is no accident) *and* it lowers
+   the held-out prediction error (state fitted to the first ``ic_window_s`` of each
+   held-out window, the next horizon scored); else stop.
 5. Verdict: ``effect_found`` if the effects added bring F_cr to <= floor_factor x floor;
    otherwise ``unexplained``, with the residual localised (link, state variable) and
    any partial improvement reported but not claimed as the missing physics.

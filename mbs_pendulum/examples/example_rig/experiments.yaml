@@ -1,5 +1,6 @@
 # Bundled example: written by `mbs-pendulum virtual-rig` from the C1 model with an undeclared
-# quadratic air drag on link 3 (kd = 2e-3 N m s^2); `mbs-pendulum close-loop example-rig` should name it.
+# quadratic air drag on link 3 (kd = 2e-3 N m s^2), its square-wave drive running in continuous time
+# (switches between samples); `mbs-pendulum close-loop example-rig` should name the drag.
 rig: 'virtual rig: Triple physical pendulum, Table 1 set C1, square-wave forcing of
   link 1 (q = 1.718 N m)'
 links: 3
