@@ -40,10 +40,10 @@ import numpy as np
 
 from ..config import ChainConfig
 from ..data import ExperimentSet
-from ..residuals import noise_floor, state_bins
+from ..residuals import state_bins
 from .identify import IdentificationResult, build_structure, fit_structure, print_progress
 from .parameters import EffectTerm, effect_parameters
-from .problem import IdentificationProblem, RunData, prepare_runs
+from .problem import IdentificationProblem, RunData, estimate_noise_floor, prepare_runs
 from .shooting import HorizonPlan, plan_stages
 from .validation import heldout_rms, split_later_fraction
 
@@ -84,13 +84,6 @@ class CloseLoopResult:
     heldout_after: float | None = None
     #: noise floor x (1 - unknowns / residuals): what a perfect model reaches with these unknowns [rad^2]
     floor_with_unknowns: float | None = None
-
-
-def estimate_noise_floor(runs: list[RunData]) -> float:
-    """Sample-weighted mean of the per-run noise floors [rad^2]."""
-    w = np.array([r.n_samples for r in runs], float)
-    f = np.array([noise_floor(r.psi, float(np.median(np.diff(r.t)))) for r in runs])
-    return float(w @ f / w.sum())
 
 
 #: close-loop's fits stop when three iterations together gain less than this (relative)

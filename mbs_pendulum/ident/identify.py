@@ -19,7 +19,7 @@ from ..data import ExperimentSet
 from ..errors import ConfigError
 from .optimizers import OPTIMIZERS, Checkpoint, FitResult
 from .parameters import EffectTerm, ModelStructure
-from .problem import IdentificationProblem, RunData, prepare_runs
+from .problem import IdentificationProblem, RunData, estimate_noise_floor, prepare_runs
 from .uncertainty import parameter_uncertainty
 
 DEFAULT_GAUGE = "M1"
@@ -178,7 +178,6 @@ def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: 
     (``shooting.plan_stages``; each stage checkpoints to ``checkpoint_stage<k>.json``).
     ``drive_timing``: "estimated" or "zoh" (``drive_timing``). ``data_start``: the report of
     the equation-error start, when the start came from the data (report.json ``start``)."""
-    from .closeloop import estimate_noise_floor
     from .report import write_identification_outputs
     from .shooting import plan_stages
 

@@ -26,6 +26,7 @@ import numpy as np
 from analytic import IntegrationError, RealisabilityError, check_realisable, integrate
 
 from ..data import ExperimentSet, Run
+from ..residuals import noise_floor as _noise_floor
 from .parameters import ModelStructure
 
 ANGLE_SCALE_RAD = 0.01
@@ -416,3 +417,10 @@ def drive_shifts(problem: IdentificationProblem, x0s: list[np.ndarray]) -> dict[
             if np.any(inside & (group == g)):
                 groups[g].append(float(x0[m + g]))
     return {k: np.array([float(np.median(g)) if g else 0.0 for g in v]) for k, v in by_run.items()}
+
+
+def estimate_noise_floor(runs: list[RunData]) -> float:
+    """Sample-weighted mean of the per-run noise floors [rad^2] (``residuals.noise_floor``)."""
+    w = np.array([r.n_samples for r in runs], float)
+    f = np.array([_noise_floor(r.psi, float(np.median(np.diff(r.t)))) for r in runs])
+    return float(w @ f / w.sum())
