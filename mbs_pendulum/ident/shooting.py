@@ -19,8 +19,7 @@ no model reaches the encoders' floor, H is the window over which the model stays
 a few times its short-horizon error. The fit is a continuation in H: fit at the start
 model's H, recompute H with the fitted model, and re-fit on the longer segments (each
 started from the shorter fit's states) while H grows (at most ``max_stages`` stages) and
-the longer fit's F_cr stays within GROWTH_TOLERANCE of what the state-only window fits at
-that horizon reached. Periodic records of a good model end as whole runs
+the longer fit's F_cr stays within GROWTH_TOLERANCE of the shorter one's. Periodic records of a good model end as whole runs
 (single shooting); chaotic ones stay at a few Lyapunov times.
 """
 
@@ -38,14 +37,13 @@ from .ic_window import fit_initial_state
 from .parameters import ModelStructure
 from .problem import RunData, drive_shifts, prepare_runs
 
-ERROR_FACTOR = 3.0
+ERROR_FACTOR = 2.0
 STARTS_PER_RUN = 3
 #: fewest samples (at the fitting rate) a shooting segment holds
 MIN_SEGMENT_SAMPLES = 16
 #: the share of the test windows that must stay within the error band
 WINDOW_QUANTILE = 0.8
-#: a longer horizon's fit is kept only if its F_cr stays within this factor of what the state-only
-#: fits of its windows reached (a fit that lost a chaotic trajectory does far worse)
+#: a longer horizon's fit is kept only if its F_cr stays within this factor of the shorter one's
 GROWTH_TOLERANCE = 1.5
 
 
@@ -200,10 +198,7 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
         if res is not None:
             _warm_start(runs, res)
         new = fit(structure, runs)
-        # the longer fit must be as good as the state-only fits of its windows promised
-        promised = next((t["rms_rad"] ** 2 for t in pred["tried"] if stage_h is not None
-                         and abs(t["horizon_s"] - stage_h) < 1e-9), pred["tried"][-1]["rms_rad"] ** 2)
-        if res is not None and new.fcr > GROWTH_TOLERANCE * max(promised, res.fcr, floor_rad2):
+        if res is not None and new.fcr > GROWTH_TOLERANCE * max(res.fcr, floor_rad2):
             plan.stages[-1]["rejected_fcr"] = new.fcr
             say(f"  the fit over {'whole runs' if stage_h is None else f'{stage_h:.3g} s'} is worse "
                 f"(F_cr {new.fcr:.3e} vs {res.fcr:.3e}): keeping the shorter horizon")
