@@ -22,14 +22,13 @@ def start_config(data_dir: str | Path, data: ExperimentSet, model: str | None,
                  run_names: list[str] | None = None) -> tuple[ChainConfig, dict | None]:
     """(starting config, the data start's report or None when ``model`` was given)."""
     if model:
-        from ..predict import load_model
-
-        cfg = load_model(model, data.links)
-        if overrides:
+        if overrides:  # --set applies to a model YAML or preset (not to a published_model.yaml)
             from ..config import load_config
 
-            cfg = load_config(model, overrides)
-        return cfg, None
+            return load_config(model, overrides), None
+        from ..predict import load_model
+
+        return load_model(model, data.links), None
     from .data_start import start_from_data
 
     gauge_value = None
