@@ -45,6 +45,7 @@ differences (``ChainModel.jacobian``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numba as nb
 import numpy as np
@@ -105,6 +106,11 @@ class Effects:
         return 1 if self.motor_lag_s > 0 else 0
 
     def packed(self) -> Array:
+        """The effects' block of the kernels' parameter vector (computed once: Effects is frozen)."""
+        return self._packed
+
+    @cached_property
+    def _packed(self) -> Array:
         if np.any(self.vector("load_friction_m")) and (self.tail_mass_kg is None or self.length_m is None):
             raise ValueError("load-dependent friction needs tail_mass_kg and length_m (a physical chain)")
         return np.concatenate([

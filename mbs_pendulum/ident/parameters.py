@@ -275,7 +275,15 @@ class ModelStructure:
     def sensor_offset(self, v: dict[str, float]) -> np.ndarray:
         return np.array([v.get(f"delta{k}", 0.0) for k in range(1, self.n + 1)])
 
-    def chain_model(self, v: dict[str, float], t: np.ndarray, u: np.ndarray | None,
-                    switch_s: np.ndarray | None = None, levels: np.ndarray | None = None) -> ChainModel:
+    def chain_parts(self, v: dict[str, float]) -> tuple[LumpedChain, JointResistance, Effects]:
+        """The run-independent parts of the model at v: lumped chain, joint resistance, effects."""
         L = self.lumped(v)
-        return ChainModel(L, self.resistance(v), self.forcing(v, t, u, switch_s, levels), self.effects(v, L))
+        return L, self.resistance(v), self.effects(v, L)
+
+    def chain_model(self, v: dict[str, float], t: np.ndarray, u: np.ndarray | None,
+                    switch_s: np.ndarray | None = None, levels: np.ndarray | None = None,
+                    parts: tuple[LumpedChain, JointResistance, Effects] | None = None) -> ChainModel:
+        """The model of one run at v (its drive from t, u or the switch schedule); ``parts``:
+        ``chain_parts(v)`` already built (many runs, one parameter set)."""
+        L, R, E = parts if parts is not None else self.chain_parts(v)
+        return ChainModel(L, R, self.forcing(v, t, u, switch_s, levels), E)

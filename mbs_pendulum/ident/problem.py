@@ -159,6 +159,11 @@ class IdentificationProblem:
     #: fit a drive timing shift per run (forced data with switch instants)
     fit_drive_shift: bool = True
     _cache: dict = field(default_factory=dict, repr=False)
+    _parts_key: tuple | None = field(default=None, repr=False)
+    _parts: tuple | None = field(default=None, repr=False)
+    _total_s: float | None = field(default=None, repr=False)
+    _n_shift: int | None = field(default=None, repr=False)
+    _ic_scale: np.ndarray | None = field(default=None, repr=False)
 
     # ---- unknowns
     @property
@@ -176,8 +181,10 @@ class IdentificationProblem:
     @property
     def n_shift(self) -> int:
         """2 when the runs' drive timing is fitted (forced data with switch instants), else 0."""
-        return 2 * int(self.fit_drive_shift and self.structure.amplitude_nm is not None
-                       and any(r.switch_s is not None and r.switch_s.size for r in self.runs))
+        if self._n_shift is None:
+            self._n_shift = 2 * int(self.fit_drive_shift and self.structure.amplitude_nm is not None
+                                    and any(r.switch_s is not None and r.switch_s.size for r in self.runs))
+        return self._n_shift
 
     @property
     def n_ic(self) -> int:
@@ -200,9 +207,12 @@ class IdentificationProblem:
         return sum(r.n_samples for r in self.runs) * self.n
 
     def ic_scale(self) -> np.ndarray:
-        return np.concatenate([np.full(self.n, ANGLE_SCALE_RAD), np.full(self.n, RATE_SCALE_RAD_S),
-                               np.full(self.n_shift, SHIFT_SCALE_S),
-                               np.full(self.structure.n_extra_states, TORQUE_SCALE_NM)])
+        """Scales of a run's block: angles [rad], rates [rad/s], drive shifts [s], extra states."""
+        if self._ic_scale is None:
+            self._ic_scale = np.concatenate([np.full(self.n, ANGLE_SCALE_RAD), np.full(self.n, RATE_SCALE_RAD_S),
+                                             np.full(self.n_shift, SHIFT_SCALE_S),
+                                             np.full(self.structure.n_extra_states, TORQUE_SCALE_NM)])
+        return self._ic_scale
 
     def _full_ic(self, k: int, x0: np.ndarray) -> np.ndarray:
         """Run k's initial state with the extra states appended (steady drive: tau_m = M_e(t0))."""
@@ -238,8 +248,8 @@ class IdentificationProblem:
         for p, zi in zip(self.structure.free, z[: self.n_model]):
             v[p.name] = float(zi * p.scale)
         if self.estimate_initial_conditions:
-            blocks = z[self.n_model:].reshape(len(self.runs), self.n_ic)
-            x0s = [b * self.ic_scale() for b in blocks]
+            blocks = z[self.n_model:].reshape(len(self.runs), self.n_ic) * self.ic_scale()
+            x0s = list(blocks)
         else:
             x0s = [self._full_ic(k, r.x0) for k, r in enumerate(self.runs)]
         return v, x0s
@@ -270,7 +280,10 @@ class IdentificationProblem:
         if switch_s is not None and np.any(shift):
             group = run.switch_group if run.switch_group is not None else np.zeros(switch_s.size, dtype=int)
             switch_s = np.sort(switch_s + shift[group])
-        model = self.structure.chain_model(values, run.u_t, run.u_full, switch_s, run.levels)
+        key = tuple(values.values())
+        if self._parts_key != key:  # one parameter set, many runs: build its chain once
+            self._parts_key, self._parts = key, self.structure.chain_parts(values)
+        model = self.structure.chain_model(values, run.u_t, run.u_full, switch_s, run.levels, self._parts)
         self.evaluations += run.duration_s / self.total_duration_s
         out = np.full((run.n_samples, self.n), np.nan)
         try:
@@ -287,7 +300,9 @@ class IdentificationProblem:
 
     @property
     def total_duration_s(self) -> float:
-        return sum(r.duration_s for r in self.runs)
+        if self._total_s is None:
+            self._total_s = sum(r.duration_s for r in self.runs)
+        return self._total_s
 
     def _valid(self, values: dict[str, float]) -> bool:
         try:
@@ -352,9 +367,10 @@ class IdentificationProblem:
                 rp = np.concatenate([self.run_residual(k, vp, x0s[k]) for k in range(len(self.runs))])
                 dense[:, i] = (rp - r0) / h
             else:
-                k = (i - self.n_model) // self.n_ic
-                _, x0p = self.unpack(zp)
-                rk = self.run_residual(k, values, x0p[k])
+                k, j = divmod(i - self.n_model, self.n_ic)
+                x0p = x0s[k].copy()  # only run k's block moves: no need to unpack all of z
+                x0p[j] = zp[i] * self.ic_scale()[j]
+                rk = self.run_residual(k, values, x0p)
                 col = (rk - r0[offsets[k]:offsets[k + 1]]) / h
                 if sparse:
                     rows.append(np.arange(offsets[k], offsets[k + 1]))

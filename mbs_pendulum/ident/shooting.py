@@ -112,7 +112,8 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
             if b - a < 8:
                 continue
             t, psi = run.t[a:b], run.psi[a:b]
-            x0 = fit_initial_state(models[key[0]], t, psi, guesses[key], offset, h_eff)
+            fit = fit_state_growing if len(tried) == 0 else fit_initial_state
+            x0 = fit(models[key[0]], t, psi, guesses[key], offset, h_eff)
             guesses[key] = x0
             try:
                 sim = integrate(models[key[0]], x0, t, rtol=1e-9, atol=1e-11, max_steps=2_000_000).psi
@@ -132,16 +133,53 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
             "whole_runs": whole}
 
 
-def _warm_start(runs: list[RunData], previous) -> None:
+def _warm_start(runs: list[RunData], previous) -> list[bool]:
     """Start each new segment from the previous stage's fitted state of the segment that began
     at the same instant (horizons double from one stage to the next, so boundaries align):
-    a chaotic record followed over a longer window needs the state the shorter fit found."""
+    a chaotic record followed over a longer window needs the state the shorter fit found.
+    Returns, per run, whether it was warm-started."""
     n = previous.structure.n
     fitted = {(r.parent, round(float(r.t[0]), 9)): x[: 2 * n] for r, x in zip(previous.problem.runs, previous.x0s)}
+    done = []
     for run in runs:
         x = fitted.get((run.parent, round(float(run.t[0]), 9)))
         if x is not None:
             run.x0 = np.concatenate([x, run.x0[2 * n:]])
+        done.append(x is not None)
+    return done
+
+
+def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
+                       which: list[bool] | None = None) -> None:
+    """Replace each segment's data estimate of its initial state by the state-only fit of the
+    current model to the whole segment (``ic_window.fit_initial_state``), in place.
+
+    The joint fit then starts where every segment already follows its data as well as the
+    model allows: from the data's cubic estimate, a fast segment (a rotating link, a swing
+    through the top) can set off on another branch and cost the shared parameters tens of
+    iterations. ``which``: only the runs marked True (default all)."""
+    offset = structure.sensor_offset(values)
+    n = structure.n
+    for k, run in enumerate(runs):
+        if which is not None and not which[k]:
+            continue
+        model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
+        x = fit_state_growing(model, run.t, run.psi, run.x0, offset, run.duration_s)
+        run.x0 = np.concatenate([x, run.x0[2 * n:]])
+
+
+def fit_state_growing(model, t: np.ndarray, psi: np.ndarray, x_guess: np.ndarray, offset_rad: np.ndarray,
+                      window_s: float) -> np.ndarray:
+    """``fit_initial_state`` over window_s [s], reached by windows doubling from 5 sample
+    intervals: a continuation that keeps the state on the data's branch when the chain moves
+    fast between samples (a link whirling at tens of rad/s at 100 Hz), where one fit over the
+    whole window from the data's cubic estimate lands on another branch."""
+    dt = float(np.median(np.diff(t[: min(t.size, 64)])))
+    x, w = np.asarray(x_guess, float), 5.0 * dt
+    while w < window_s:
+        x = fit_initial_state(model, t, psi, x, offset_rad, w)
+        w *= 2.0
+    return fit_initial_state(model, t, psi, x, offset_rad, window_s)
 
 
 def _guess(run: RunData, a: int) -> np.ndarray:
@@ -176,6 +214,8 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
         plan = HorizonPlan(None if horizon_s >= longest else float(horizon_s), "option", longest_run_s=longest,
                            **rates)
         runs = prepare_runs(data, sample_rate_hz, names, drive_timing, plan.horizon_s)
+        if plan.horizon_s is not None:
+            fit_segment_states(structure, structure.values(), runs)
         res = fit(structure, runs)
         plan.shifts = drive_shifts(res.problem, res.x0s)
         return res, runs, plan
@@ -195,8 +235,9 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
         say(f"  horizon stage {stage + 1}: " + ("whole runs" if stage_h is None else f"segments of {stage_h:.3g} s")
             + f" (prediction within {pred['threshold_rad']:.2g} rad)")
         runs = prepare_runs(data, sample_rate_hz, names, drive_timing, stage_h, plan.shifts)
-        if res is not None:
-            _warm_start(runs, res)
+        warm = _warm_start(runs, res) if res is not None else [False] * len(runs)
+        if stage_h is not None:
+            fit_segment_states(structure, values, runs, [not w for w in warm])
         new = fit(structure, runs)
         if res is not None and new.fcr > GROWTH_TOLERANCE * max(res.fcr, floor_rad2):
             plan.stages[-1]["rejected_fcr"] = new.fcr
