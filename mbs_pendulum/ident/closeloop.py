@@ -185,9 +185,11 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     base.notes = notes
     held_runs = []
     if held_data.runs:
-        h = plan.horizon_s
+        h = plan.runs_horizon()
+        S = settings.ic_window_s
         held_runs = prepare_runs(held_data, rate, None, settings.drive_timing,
-                                 None if h is None else h + settings.ic_window_s)
+                                 {k: None if v is None else v + S for k, v in h.items()} if isinstance(h, dict)
+                                 else None if h is None else h + S)
 
     def heldout(res: IdentificationResult) -> float | None:
         return heldout_rms(res.structure, res.values, held_runs, settings.ic_window_s) if held_runs else None

@@ -20,7 +20,7 @@ from ..errors import ConfigError
 from .optimizers import OPTIMIZERS, Checkpoint, FitResult
 from .parameters import EffectTerm, ModelStructure
 from .problem import IdentificationProblem, RunData, estimate_noise_floor, prepare_runs
-from .uncertainty import parameter_uncertainty
+from .uncertainty import block_uncertainty, parameter_uncertainty
 
 DEFAULT_GAUGE = "M1"
 
@@ -156,10 +156,16 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
     fitted = structure.with_values(values)
     if not uncertainty:
         return IdentificationResult(fitted, problem, fit, values, x0s_fit, {}, [], None)
-    J = problem.jacobian(fit.z, sparse=False)
+    sparse = problem.estimate_initial_conditions and fit.z.size > problem.SPARSE_ABOVE
+    J = problem.jacobian(fit.z, sparse=sparse)
     ic_names = [f"psi{i}_0" for i in range(1, problem.n + 1)] + [f"omega{i}_0" for i in range(1, problem.n + 1)]
     ic_names += ["drive_shift_s", "drive_on_off_shift_s"][: problem.n_shift] + ["tau_m_0"] * structure.n_extra_states
     names = problem.free_names + [f"{r.name}:{s}" for r in runs for s in ic_names][: problem.n_unknowns - problem.n_model]
+    if sparse:  # multiple shooting: per-segment blocks (uncertainty.block_uncertainty)
+        offsets = np.cumsum([0] + [r.n_samples * problem.n for r in runs])
+        unc = block_uncertainty(J, problem.residuals(fit.z), names, problem.z_scale(), problem.n_model,
+                                offsets, problem.n_ic)
+        return IdentificationResult(fitted, problem, fit, values, x0s_fit, unc, [], None)
     unc = parameter_uncertainty(J, problem.residuals(fit.z), names, problem.z_scale())
     return IdentificationResult(fitted, problem, fit, values, x0s_fit, unc, [], J)
 

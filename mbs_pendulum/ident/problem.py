@@ -86,14 +86,16 @@ def initial_state_from_data(run: Run, n_fit: int = 20, max_window_s: float = 0.1
 
 def prepare_runs(data: ExperimentSet, sample_rate_hz: float | None = 100.0,
                  names: list[str] | None = None, drive_timing: str = "estimated",
-                 horizon_s: float | None = None, shifts: dict[str, np.ndarray] | None = None) -> list[RunData]:
+                 horizon_s: float | dict[str, float | None] | None = None,
+                 shifts: dict[str, np.ndarray] | None = None) -> list[RunData]:
     """Decimate each run to at most sample_rate_hz (keeping the first sample).
 
     ``drive_timing``: "estimated" places the drive's switches inside the sample intervals
     that show them (``drive_timing.drive_forcing``: eq. 4 fitted to all transitions for a
     periodic run, interval midpoints otherwise); "zoh" holds the recorded u from each sample.
     ``horizon_s``: multiple shooting — each run is cut into segments of about horizon_s
-    (``segment_runs``), each a RunData with its own initial state; None keeps whole runs.
+    (``segment_runs``), each a RunData with its own initial state; None keeps whole runs; a
+    dict gives each run (by name) its own horizon (missing or None: the whole run).
     ``shifts``: per run name, drive timing shifts [s] of its two switch groups found by an
     earlier fit (``drive_shifts``), applied to the switch instants.
     """
@@ -109,7 +111,8 @@ def prepare_runs(data: ExperimentSet, sample_rate_hz: float | None = 100.0,
                                                         drive_timing, data.alpha or 0.5)
             if shifts and run.name in shifts and switch_s.size:
                 switch_s = np.sort(switch_s + np.asarray(shifts[run.name])[group])
-        pieces = [run] if horizon_s is None else segment_run(run, horizon_s)
+        h = horizon_s.get(run.name) if isinstance(horizon_s, dict) else horizon_s
+        pieces = [run] if h is None else segment_run(run, h)
         for piece in pieces:
             dt = float(np.median(np.diff(piece.t)))
             stride = max(1, int(round(1.0 / (sample_rate_hz * dt)))) if sample_rate_hz else 1

@@ -35,10 +35,10 @@ from analytic import IntegrationError, integrate
 from ..data import ExperimentSet
 from .ic_window import fit_initial_state
 from .parameters import ModelStructure
-from .problem import RunData, drive_shifts, prepare_runs
+from .problem import IdentificationProblem, RunData, drive_shifts, prepare_runs
 
 ERROR_FACTOR = 2.0
-STARTS_PER_RUN = 3
+STARTS_PER_RUN = 8
 #: fewest samples (at the fitting rate) a shooting segment holds
 MIN_SEGMENT_SAMPLES = 16
 #: the share of the test windows that must stay within the error band
@@ -55,6 +55,8 @@ class HorizonPlan:
     horizon_s: float | None
     source: str
     stages: list[dict] = field(default_factory=list)
+    #: per run: its horizon [s] (None: the whole run); empty when one horizon holds for all
+    per_run_s: dict[str, float | None] = field(default_factory=dict)
     longest_run_s: float = 0.0
     #: the fitting rate and the data's own rate [Hz]
     fit_rate_hz: float | None = None
@@ -64,13 +66,20 @@ class HorizonPlan:
 
     def to_json(self) -> dict:
         return {"horizon_s": self.horizon_s, "source": self.source, "stages": self.stages,
+                "horizon_per_run_s": self.per_run_s or None,
                 "longest_run_s": self.longest_run_s, "fit_rate_hz": self.fit_rate_hz,
                 "data_rate_hz": self.data_rate_hz,
                 "drive_shifts_s": {k: [float(x) for x in v] for k, v in self.shifts.items()},
                 "segments": "whole runs" if self.horizon_s is None else "independent windows"}
 
+    def runs_horizon(self) -> float | None | dict[str, float | None]:
+        """What ``prepare_runs(horizon_s=...)`` takes to cut the runs as this plan did."""
+        return dict(self.per_run_s) if self.per_run_s else self.horizon_s
+
     def describe(self) -> str:
-        if self.horizon_s is None:
+        if self.per_run_s and len(set(self.per_run_s.values())) > 1:
+            how = describe_horizons(self.per_run_s) + " (multiple shooting, independent windows; per run)"
+        elif self.horizon_s is None:
             how = "whole runs (single shooting)"
         else:
             how = f"segments of {self.horizon_s:.3g} s (multiple shooting, independent windows)"
@@ -85,84 +94,112 @@ class HorizonPlan:
 def predictability_horizon(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
                            level_rad2: float, factor: float = ERROR_FACTOR, starts_per_run: int = STARTS_PER_RUN,
                            min_horizon_s: float = 0.25) -> dict:
-    """Longest window [s] over which the model, its state fitted to the window, stays at the error level.
+    """Longest window [s] over which the model, its state fitted to the window, stays at the
+    error level — for each run.
 
     ``runs`` are whole runs (``prepare_runs`` without a horizon). Candidate horizons double
     from ``min_horizon_s`` to the longest run; for each, from ``starts_per_run`` starts per
     run, the initial state is fitted to the whole window (warm-started from the previous,
     shorter window: a continuation that follows a chaotic trajectory as far as it can) and
-    the window's RMS angle error is taken. A horizon is accepted while WINDOW_QUANTILE of the
-    windows keep their RMS <= factor x sqrt(level_rad2). Returns ``{"horizon_s" (None: whole
-    runs), "tried": [{"horizon_s", "rms_rad"}], "threshold_rad"}``."""
+    the window's RMS angle error is taken. A run keeps a horizon while every one of its
+    windows keeps its RMS <= factor x sqrt(level_rad2): a periodic run of a good model goes
+    whole while a chaotic one of the same set stays at a few Lyapunov times.
+
+    Returns ``{"per_run": {run name: horizon [s] or None (the whole run)}, "horizon_s": the
+    shortest of them (None: every run whole), "tried": [{"horizon_s", "rms_rad" (the
+    WINDOW_QUANTILE quantile over the windows of the runs still tested), "runs_within"}],
+    "threshold_rad", "whole_runs"}``.
+    """
     threshold = factor * float(np.sqrt(max(level_rad2, 1e-30)))
     offset = structure.sensor_offset(values)
     longest = max(r.duration_s for r in runs)
     models = [structure.chain_model(values, r.u_t, r.u_full, r.switch_s, r.levels) for r in runs]
-    starts = [(k, int(a)) for k, r in enumerate(runs)
-              for a in np.linspace(0, 0.6 * r.n_samples, starts_per_run, endpoint=False)]
-    guesses = {key: _guess(runs[key[0]], key[1]) for key in starts}
-    tried, accepted, h = [], None, min_horizon_s
-    while True:
+    starts = {k: [int(a) for a in np.linspace(0, 0.6 * r.n_samples, starts_per_run, endpoint=False)]
+              for k, r in enumerate(runs)}
+    guesses = {(k, a): _guess(runs[k], a) for k, aa in starts.items() for a in aa}
+    accepted: dict[int, float | None] = {k: None for k in starts}
+    open_runs = set(starts)
+    tried, h = [], min_horizon_s
+    while open_runs:
         h_eff = min(h, longest)
-        rms = []
-        for key in starts:
-            run = runs[key[0]]
-            a = key[1]
-            b = int(np.searchsorted(run.t, run.t[a] + h_eff, side="right"))
-            if b - a < 8:
-                continue
-            t, psi = run.t[a:b], run.psi[a:b]
-            fit = fit_state_growing if len(tried) == 0 else fit_initial_state
-            x0 = fit(models[key[0]], t, psi, guesses[key], offset, h_eff)
-            guesses[key] = x0
-            try:
-                sim = integrate(models[key[0]], x0, t, rtol=1e-9, atol=1e-11, max_steps=2_000_000).psi
-                rms.append(float(np.sqrt(np.mean((sim + offset - psi) ** 2))))
-            except IntegrationError:
-                rms.append(float("inf"))
-        med = float(np.quantile(rms, WINDOW_QUANTILE)) if rms else float("inf")
-        tried.append({"horizon_s": h_eff, "rms_rad": med})
-        if not med <= threshold:
-            break
-        accepted = h_eff
+        pooled = []
+        for k in sorted(open_runs):
+            run, rms = runs[k], []
+            for a in starts[k]:
+                b = int(np.searchsorted(run.t, run.t[a] + h_eff, side="right"))
+                if b - a < 8:
+                    continue
+                t, psi = run.t[a:b], run.psi[a:b]
+                fit = fit_state_growing if not tried else fit_initial_state
+                x0 = fit(models[k], t, psi, guesses[(k, a)], offset, h_eff)
+                guesses[(k, a)] = x0
+                try:
+                    sim = integrate(models[k], x0, t, rtol=1e-9, atol=1e-11, max_steps=2_000_000).psi
+                    rms.append(float(np.sqrt(np.mean((sim + offset - psi) ** 2))))
+                except IntegrationError:
+                    rms.append(float("inf"))
+            pooled += rms
+            if not (rms and max(rms) <= threshold):
+                open_runs.discard(k)  # this run's horizon stays at the last accepted
+            else:
+                accepted[k] = h_eff
+                if h_eff >= run.duration_s:
+                    open_runs.discard(k)
+        tried.append({"horizon_s": h_eff, "rms_rad": float(np.quantile(pooled, WINDOW_QUANTILE)) if pooled
+                      else float("inf"), "runs_within": sum(1 for k in accepted if accepted[k] == h_eff)})
         if h_eff >= longest:
             break
         h *= 2.0
-    whole = accepted is not None and accepted >= longest
-    return {"horizon_s": None if whole else (accepted or min_horizon_s), "tried": tried, "threshold_rad": threshold,
-            "whole_runs": whole}
+    per_run = {}
+    for k, run in enumerate(runs):
+        hk = accepted[k] or min_horizon_s
+        per_run[run.name] = None if hk >= run.duration_s else hk
+    finite = [v for v in per_run.values() if v is not None]
+    return {"per_run": per_run, "horizon_s": min(finite) if finite else None, "tried": tried,
+            "threshold_rad": threshold, "whole_runs": not finite}
 
 
-def _warm_start(runs: list[RunData], previous) -> list[bool]:
+def horizon_grows(new: dict[str, float | None], old: dict[str, float | None] | None, factor: float = 1.5) -> bool:
+    """Whether some run's horizon grew by ``factor`` or more (None: the whole run, the longest)."""
+    if old is None:
+        return True
+    for k, h in new.items():
+        before = old.get(k)
+        if before is None:  # already whole
+            continue
+        if h is None or h >= factor * before:
+            return True
+    return False
+
+
+def _warm_start(runs: list[RunData], previous, parents: set[str] | None = None) -> list[bool]:
     """Start each new segment from the previous stage's fitted state of the segment that began
     at the same instant (horizons double from one stage to the next, so boundaries align):
     a chaotic record followed over a longer window needs the state the shorter fit found.
-    Returns, per run, whether it was warm-started."""
+    ``parents``: only the segments of these runs. Returns, per run, whether it was warm-started."""
     n = previous.structure.n
     fitted = {(r.parent, round(float(r.t[0]), 9)): x[: 2 * n] for r, x in zip(previous.problem.runs, previous.x0s)}
     done = []
     for run in runs:
-        x = fitted.get((run.parent, round(float(run.t[0]), 9)))
+        x = None if parents is not None and run.parent not in parents else \
+            fitted.get((run.parent, round(float(run.t[0]), 9)))
         if x is not None:
             run.x0 = np.concatenate([x, run.x0[2 * n:]])
         done.append(x is not None)
     return done
 
 
-def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
-                       which: list[bool] | None = None) -> None:
+def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs: list[RunData]) -> None:
     """Replace each segment's data estimate of its initial state by the state-only fit of the
     current model to the whole segment (``ic_window.fit_initial_state``), in place.
 
     The joint fit then starts where every segment already follows its data as well as the
     model allows: from the data's cubic estimate, a fast segment (a rotating link, a swing
     through the top) can set off on another branch and cost the shared parameters tens of
-    iterations. ``which``: only the runs marked True (default all)."""
+    iterations. A warm start (``_warm_start``) is the guess of the continuation."""
     offset = structure.sensor_offset(values)
     n = structure.n
-    for k, run in enumerate(runs):
-        if which is not None and not which[k]:
-            continue
+    for run in runs:
         model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
         x = fit_state_growing(model, run.t, run.psi, run.x0, offset, run.duration_s)
         run.x0 = np.concatenate([x, run.x0[2 * n:]])
@@ -221,28 +258,53 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
         return res, runs, plan
     plan = HorizonPlan(None, "data", longest_run_s=longest, **rates)
     values = structure.values()
-    h_prev = "start"
+    h_prev: dict[str, float | None] | None = None
     res = runs = prev_runs = None
     level = floor_rad2
     for stage in range(max_stages):
         pred = predictability_horizon(structure, values, whole, level, min_horizon_s=min_horizon_s)
-        stage_h = pred["horizon_s"]
+        stage_h = pred["per_run"]
         plan.stages.append({"error_level_rad": float(np.sqrt(level)), "threshold_rad": pred["threshold_rad"],
-                            "tried": pred["tried"], "horizon_s": stage_h})
-        if res is not None and (stage_h == h_prev or (stage_h is not None and h_prev is not None
-                                                     and stage_h < 1.5 * h_prev)):
-            break  # the horizon no longer grows: keep the last stage's fit
-        say(f"  horizon stage {stage + 1}: " + ("whole runs" if stage_h is None else f"segments of {stage_h:.3g} s")
-            + f" (prediction within {pred['threshold_rad']:.2g} rad)")
+                            "tried": pred["tried"], "horizon_s": pred["horizon_s"], "per_run_s": stage_h})
+        if res is not None and not horizon_grows(stage_h, h_prev):
+            break  # no run's horizon grows: keep the last stage's fit
+        say(f"  horizon stage {stage + 1}: {describe_horizons(stage_h)} "
+            f"(prediction within {pred['threshold_rad']:.2g} rad)")
         runs = prepare_runs(data, sample_rate_hz, names, drive_timing, stage_h, plan.shifts)
-        warm = _warm_start(runs, res) if res is not None else [False] * len(runs)
-        if stage_h is not None:
-            fit_segment_states(structure, values, runs, [not w for w in warm])
+        if res is not None:
+            _warm_start(runs, res)
+        fit_segment_states(structure, values, runs)
+        if res is not None:
+            # every segment, its state fitted, at the shorter stage's parameters: a run that the
+            # longer horizon makes worse (a chaotic run can pass the window test and still lose
+            # some of its longer segments) goes back to its shorter horizon before the joint fit
+            before = parent_fcr(res.problem, res.fit.z)
+            trial = IdentificationProblem(structure, runs)
+            after = parent_fcr(trial, trial.pack(values))
+            worse = {k for k, f in after.items() if f > GROWTH_TOLERANCE * max(before.get(k, 0.0), floor_rad2)
+                     and stage_h.get(k, 0) != h_prev.get(k, 0)}
+            if worse:
+                stage_h = {k: (h_prev[k] if k in worse else v) for k, v in stage_h.items()}
+                plan.stages[-1]["reverted_runs"] = sorted(worse)
+                plan.stages[-1]["per_run_s"] = stage_h
+                say(f"    back to the shorter horizon for {', '.join(sorted(worse))}: {describe_horizons(stage_h)}")
+                if not horizon_grows(stage_h, h_prev):
+                    runs = prev_runs  # nothing left to lengthen: the shorter stage's fit stands
+                    break
+                fitted_states = {(r.parent, round(float(r.t[0]), 9)): r.x0 for r in runs}
+                runs = prepare_runs(data, sample_rate_hz, names, drive_timing, stage_h, plan.shifts)
+                for r in runs:
+                    if r.parent not in worse:
+                        r.x0 = fitted_states[(r.parent, round(float(r.t[0]), 9))]
+                _warm_start(runs, res, worse)
         new = fit(structure, runs)
         if res is not None and new.fcr > GROWTH_TOLERANCE * max(res.fcr, floor_rad2):
+            worst = _worst_parents(new)
             plan.stages[-1]["rejected_fcr"] = new.fcr
-            say(f"  the fit over {'whole runs' if stage_h is None else f'{stage_h:.3g} s'} is worse "
-                f"(F_cr {new.fcr:.3e} vs {res.fcr:.3e}): keeping the shorter horizon")
+            plan.stages[-1]["worst_runs"] = worst
+            say(f"  the fit over {describe_horizons(stage_h)} is worse "
+                f"(F_cr {new.fcr:.3e} vs {res.fcr:.3e}; worst: "
+                + ", ".join(f"{k} {v:.2e}" for k, v in worst.items()) + "): keeping the shorter horizons")
             runs = prev_runs
             break
         res, prev_runs = new, runs
@@ -252,8 +314,42 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
         fitted = drive_shifts(res.problem, res.x0s)
         plan.shifts = {k: plan.shifts.get(k, 0.0) + v for k, v in fitted.items()}
         whole = prepare_runs(data, sample_rate_hz, names, drive_timing, None, plan.shifts)
-        plan.horizon_s = stage_h
-        if stage_h is None:
+        finite = [v for v in stage_h.values() if v is not None]
+        plan.horizon_s, plan.per_run_s = (min(finite) if finite else None), dict(stage_h)
+        if not finite:
             break
         h_prev = stage_h
-    return res, runs, plan
+    return res, res.problem.runs, plan  # the runs the kept fit was made on
+
+
+def _worst_parents(res, count: int = 3) -> dict[str, float]:
+    """The runs (parents of segments) with the largest F_cr [rad^2] in a fit."""
+    f = parent_fcr(res.problem, res.fit.z)
+    return dict(sorted(f.items(), key=lambda kv: -kv[1])[:count])
+
+
+def parent_fcr(problem: IdentificationProblem, z: np.ndarray) -> dict[str, float]:
+    """F_cr [rad^2] of each run (its segments together) at the unknowns z of ``problem``."""
+    sq: dict[str, list[float]] = {}
+    r = problem.residuals(z)
+    i = 0
+    for run in problem.runs:
+        m = run.n_samples * problem.n
+        acc = sq.setdefault(run.parent, [0.0, 0.0])
+        acc[0] += float(r[i:i + m] @ r[i:i + m])
+        acc[1] += m
+        i += m
+    return {k: v[0] / v[1] for k, v in sq.items()}
+
+
+def describe_horizons(per_run: dict[str, float | None]) -> str:
+    """'whole runs', 'segments of 0.25 s' or e.g. 'segments of 0.5 s (2 runs), whole runs (4 runs)'."""
+    groups: dict[float | None, int] = {}
+    for h in per_run.values():
+        groups[h] = groups.get(h, 0) + 1
+    def one(h):
+        return "whole runs" if h is None else f"segments of {h:.3g} s"
+    if len(groups) == 1:
+        return one(next(iter(groups)))
+    order = sorted(groups, key=lambda h: float("inf") if h is None else h)
+    return ", ".join(f"{one(h)} ({groups[h]} run{'s' if groups[h] > 1 else ''})" for h in order)
