@@ -17,7 +17,7 @@ from mbs_pendulum.data import read_experiments, write_manifest, write_run_csv
 from mbs_pendulum.ident.closeloop import estimate_noise_floor
 from mbs_pendulum.ident.identify import build_structure, fit_structure
 from mbs_pendulum.ident.problem import prepare_runs, segment_run
-from mbs_pendulum.ident.shooting import plan_stages
+from mbs_pendulum.ident.shooting import describe_horizons, horizon_grows, plan_stages
 
 FLOOR_FACTOR = 1.5
 RATE_HZ = 100.0
@@ -77,3 +77,24 @@ def test_chaotic_record_needs_short_horizons(chaotic_rig: Path) -> None:
     assert plan.source == "data" and plan.horizon_s is not None and plan.horizon_s < 3.0
     assert len(runs) > 2 * len(data.runs)
     assert res.fcr <= FLOOR_FACTOR * floor, (res.fcr / floor, plan.to_json())
+
+
+def test_per_run_horizons_cut_each_run_by_its_own(chaotic_rig: Path) -> None:
+    data = read_experiments(chaotic_rig)
+    names = [r.name for r in data.runs]
+    per_run = {names[0]: 0.5, names[1]: None}
+    runs = prepare_runs(data, 100.0, None, "zoh", per_run)
+    by_parent = {n: [r for r in runs if r.parent == n] for n in names}
+    assert len(by_parent[names[1]]) == 1  # None: the whole run
+    assert len(by_parent[names[0]]) >= 10
+    assert all(r.duration_s <= 0.75 + 1e-9 for r in by_parent[names[0]])
+
+
+def test_horizon_growth_and_description() -> None:
+    assert horizon_grows({"a": 0.5, "b": None}, None)
+    assert horizon_grows({"a": 0.5, "b": None}, {"a": 0.25, "b": None})  # a doubled
+    assert horizon_grows({"a": 0.25, "b": None}, {"a": 0.25, "b": 4.0})  # b went whole
+    assert not horizon_grows({"a": 0.25, "b": None}, {"a": 0.25, "b": None})
+    assert not horizon_grows({"a": 0.3, "b": None}, {"a": 0.25, "b": None})  # less than 1.5 x
+    assert describe_horizons({"a": None, "b": None}) == "whole runs"
+    assert describe_horizons({"a": 0.25, "b": None, "c": None}) == "segments of 0.25 s (1 run), whole runs (2 runs)"
