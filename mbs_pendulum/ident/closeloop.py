@@ -6,7 +6,9 @@
    continuation in the shooting horizon (``shooting.plan_stages``: short segments first,
    longer while the model's predictions stay near its error level; whole runs for a
    periodic rig, a few Lyapunov times for a chaotic one), with the drive's switch instants
-   estimated from the record and their timing fitted per run; estimate the noise floor
+   estimated from the record and their timing fitted per run; if the runs ended in
+   segments, a fit over whole runs is kept instead when it predicts most validation parts
+   better (``whole_run_check``); estimate the noise floor
    from the data alone (``residuals.noise_floor``: the F_cr a perfect model would reach).
    Every comparison with the floor uses floor x (1 - unknowns / residuals), what a perfect
    model reaches when each segment's state absorbs part of the noise.
@@ -45,7 +47,8 @@ from .identify import IdentificationResult, build_structure, fit_structure, prin
 from .parameters import EffectTerm, effect_parameters
 from .problem import IdentificationProblem, RunData, estimate_noise_floor, prepare_runs
 from .shooting import HorizonPlan, plan_stages
-from .validation import heldout_rms, split_later_fraction
+from .validation import heldout_rms, split_for_validation
+from .whole_run_check import check_whole_runs
 
 
 @dataclass
@@ -84,6 +87,8 @@ class CloseLoopResult:
     heldout_after: float | None = None
     #: noise floor x (1 - unknowns / residuals): what a perfect model reaches with these unknowns [rad^2]
     floor_with_unknowns: float | None = None
+    #: how the validation part was taken (``validation.split_for_validation``)
+    validation_protocol: str = "later fraction of every fit run"
 
 
 #: close-loop's fits stop when three iterations together gain less than this (relative)
@@ -169,11 +174,12 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     say = (lambda *a: None) if quiet else (lambda *a: print(*a, flush=True))
     structure, notes = build_structure(cfg, data)
     rate = cfg.spec.identification.sample_rate_hz
-    fit_data, held_data = split_later_fraction(data, settings.validation_fraction, run_names)
+    fit_data, held_data, protocol = split_for_validation(data, settings.validation_fraction, run_names)
+    protocol_whole = protocol.endswith("held out whole")
     whole = prepare_runs(fit_data, rate, None, settings.drive_timing)
     floor = estimate_noise_floor(whole)
     progress = None if quiet else print_progress("  base ")
-    say(f"close-loop: {len(whole)} runs (the later {100 * settings.validation_fraction:.0f} % of each held out), "
+    say(f"close-loop: {len(whole)} runs for the fit (validation: {protocol}, {100 * settings.validation_fraction:.0f} %), "
         f"noise floor {floor:.3e} rad^2; fitting the base model")
     prior = structure.values()
     base, runs, plan = plan_stages(
@@ -181,6 +187,15 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
         lambda s, r: fit_structure(s, r, max_iterations=settings.max_iterations, progress=progress,
                                    stall_rtol=STALL_RTOL),
         settings.horizon_s, settings.drive_timing, say=say)
+    # whole runs vs segments is asked only of validation parts that are whole runs: a later
+    # quarter of a run cannot judge a model meant to be simulated over the whole of it
+    if settings.horizon_s is None and held_data.runs and plan.horizon_s is not None and protocol_whole:
+        base, plan, check = check_whole_runs(
+            base, plan, fit_data, held_data, rate, settings.drive_timing, settings.ic_window_s,
+            lambda s, r: fit_structure(s, r, max_iterations=settings.max_iterations, progress=progress,
+                                       stall_rtol=STALL_RTOL), say)
+        plan.whole_run_check = check
+        runs = base.problem.runs
     notes = notes + [plan.describe()]
     base.notes = notes
     held_runs = []
@@ -243,4 +258,4 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     loc = None if explained else localise(current, runs)
     partial = [] if explained else list(accepted)
     return CloseLoopResult(base, current, accepted if explained else [], verdict, floor, rounds, loc, partial,
-                           time.perf_counter() - t_start, plan, base_held, current_held, floor_eff)
+                           time.perf_counter() - t_start, plan, base_held, current_held, floor_eff, protocol)

@@ -82,7 +82,7 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
         "rounds": res.rounds,
         "seconds": res.seconds,
         "shooting": None if res.plan is None else res.plan.to_json(),
-        "validation": {"protocol": "later fraction of every fit run; state fitted to the first ic_window_s of "
+        "validation": {"protocol": f"{res.validation_protocol}; state fitted to the first ic_window_s of "
                                    "each window, the next horizon scored",
                        "heldout_rms_before": res.heldout_before, "heldout_rms_after": res.heldout_after},
         "notes": res.base.notes,

@@ -57,6 +57,8 @@ class HorizonPlan:
     stages: list[dict] = field(default_factory=list)
     #: per run: its horizon [s] (None: the whole run); empty when one horizon holds for all
     per_run_s: dict[str, float | None] = field(default_factory=dict)
+    #: the validation parts' verdict on whole runs vs segments (``whole_run_check``)
+    whole_run_check: dict | None = None
     longest_run_s: float = 0.0
     #: the fitting rate and the data's own rate [Hz]
     fit_rate_hz: float | None = None
@@ -66,7 +68,7 @@ class HorizonPlan:
 
     def to_json(self) -> dict:
         return {"horizon_s": self.horizon_s, "source": self.source, "stages": self.stages,
-                "horizon_per_run_s": self.per_run_s or None,
+                "horizon_per_run_s": self.per_run_s or None, "whole_run_check": self.whole_run_check,
                 "longest_run_s": self.longest_run_s, "fit_rate_hz": self.fit_rate_hz,
                 "data_rate_hz": self.data_rate_hz,
                 "drive_shifts_s": {k: [float(x) for x in v] for k, v in self.shifts.items()},
@@ -84,6 +86,8 @@ class HorizonPlan:
         else:
             how = f"segments of {self.horizon_s:.3g} s (multiple shooting, independent windows)"
         why = "set by --horizon" if self.source == "option" else (
+            "whole runs predict most validation parts better than the predictability horizon's segments"
+            if self.source == "validation" else
             f"the model's predictability horizon ({ERROR_FACTOR:g} x the noise) on the data")
         rate = ""
         if self.fit_rate_hz and self.data_rate_hz and self.data_rate_hz > 1.01 * self.fit_rate_hz:
@@ -172,7 +176,7 @@ def horizon_grows(new: dict[str, float | None], old: dict[str, float | None] | N
     return False
 
 
-def _warm_start(runs: list[RunData], previous, parents: set[str] | None = None) -> list[bool]:
+def warm_start(runs: list[RunData], previous, parents: set[str] | None = None) -> list[bool]:
     """Start each new segment from the previous stage's fitted state of the segment that began
     at the same instant (horizons double from one stage to the next, so boundaries align):
     a chaotic record followed over a longer window needs the state the shorter fit found.
@@ -196,7 +200,7 @@ def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs
     The joint fit then starts where every segment already follows its data as well as the
     model allows: from the data's cubic estimate, a fast segment (a rotating link, a swing
     through the top) can set off on another branch and cost the shared parameters tens of
-    iterations. A warm start (``_warm_start``) is the guess of the continuation."""
+    iterations. A warm start (``warm_start``) is the guess of the continuation."""
     offset = structure.sensor_offset(values)
     n = structure.n
     for run in runs:
@@ -272,7 +276,7 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
             f"(prediction within {pred['threshold_rad']:.2g} rad)")
         runs = prepare_runs(data, sample_rate_hz, names, drive_timing, stage_h, plan.shifts)
         if res is not None:
-            _warm_start(runs, res)
+            warm_start(runs, res)
         fit_segment_states(structure, values, runs)
         if res is not None:
             # every segment, its state fitted, at the shorter stage's parameters: a run that the
@@ -296,7 +300,7 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
                 for r in runs:
                     if r.parent not in worse:
                         r.x0 = fitted_states[(r.parent, round(float(r.t[0]), 9))]
-                _warm_start(runs, res, worse)
+                warm_start(runs, res, worse)
         new = fit(structure, runs)
         if res is not None and new.fcr > GROWTH_TOLERANCE * max(res.fcr, floor_rad2):
             worst = _worst_parents(new)

@@ -10,6 +10,12 @@ H seconds is scored — the same protocol as ``predict --ic-window S --horizon H
 Holding out the later part of every run (rather than whole runs) keeps every frequency
 and every kind of run in both halves: a paper-design set has only six runs, and a run left
 out whole would leave the fit without its frequency.
+
+A set of many unforced runs of one kind — a long free-swing record cut into pieces, as
+the Multi-Arm sets are — has no frequency to lose, and its later quarters are too short
+to judge a model that will be simulated over whole pieces. There (``split_for_validation``:
+at least MIN_RUNS_FOR_WHOLE runs, all ``free``, none forced) every k-th run is held out
+whole instead, k = round(1 / fraction), and a model is scored on whole runs.
 """
 
 from __future__ import annotations
@@ -42,6 +48,26 @@ def split_later_fraction(data: ExperimentSet, fraction: float,
         if fraction > 0 and run.t.size - k >= 8:
             held_runs.append(_slice(run, k, run.t.size))
     return replace(data, runs=fit_runs), replace(data, runs=held_runs)
+
+
+#: unforced sets of at least this many runs hold out whole runs (every k-th) instead of later parts
+MIN_RUNS_FOR_WHOLE = 8
+
+
+def split_for_validation(data: ExperimentSet, fraction: float,
+                         names: list[str] | None = None) -> tuple[ExperimentSet, ExperimentSet, str]:
+    """(fit part, held-out part, protocol): whole runs (every k-th) for a set of many free
+    runs, else the later fraction of every run (``split_later_fraction``)."""
+    runs = [r for r in data.runs if names is None or r.name in names]
+    whole = (fraction > 0 and len(runs) >= MIN_RUNS_FOR_WHOLE and data.amplitude_nm is None
+             and all(r.kind == "free" for r in runs))
+    if not whole:
+        fit, held = split_later_fraction(data, fraction, names)
+        return fit, held, "later fraction of every fit run"
+    k = max(2, int(round(1.0 / fraction)))
+    held = [r for i, r in enumerate(runs) if i % k == k - 1]
+    fit = [r for i, r in enumerate(runs) if i % k != k - 1]
+    return replace(data, runs=fit), replace(data, runs=held), f"every {k}th fit run held out whole"
 
 
 def _slice(run: Run, a: int, b: int) -> Run:

@@ -1,0 +1,66 @@
+"""Whole runs or segments? Asked of the validation parts.
+
+The predictability horizon (``shooting``) keeps a run in segments while a longer window
+lets the model's error grow beyond twice its short-window level. On a rig with chaos that
+growth is the attractor's, and segments are right. On a real rig whose model is merely
+imperfect, the error also grows with the window — from the model's own bias, not from
+chaos — and the rule then keeps short segments where a fit over whole runs would predict
+better: a short-horizon fit tunes the model to a quarter second, a user simulates it for
+minutes.
+
+So, once, after the continuation, when the validation part is whole runs
+(``validation.split_for_validation``: a long free record in pieces): the same structure is fitted over whole runs (each
+run's state warm-started from its first segment, then fitted to the run with the model
+held), and both fits predict each run's held-out validation part whole (its state fitted
+to the first ``ic_window_s``, the rest scored). The whole-run fit is kept when it predicts
+the *majority* of the runs better (the median over runs of log(RMS_whole / RMS_segments)
+is negative): a chaotic run's validation error is a coin toss for any model, and a
+pooled RMS would let it decide.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Callable
+
+import numpy as np
+
+from ..data import ExperimentSet
+from .problem import drive_shifts, prepare_runs
+from .shooting import HorizonPlan, warm_start, fit_segment_states
+from .validation import heldout_rms
+
+
+def per_run_heldout(result, held_runs: list, ic_window_s: float) -> dict[str, float]:
+    """Each held-out run's prediction RMS [rad] (its state fitted to the first ic_window_s)."""
+    return {r.parent: heldout_rms(result.structure, result.values, [r], ic_window_s) for r in held_runs}
+
+
+def check_whole_runs(result, plan: HorizonPlan, fit_data: ExperimentSet, held_data: ExperimentSet,
+                     sample_rate_hz: float, drive_timing: str, ic_window_s: float,
+                     fit: Callable, say: Callable[[str], None]) -> tuple[object, HorizonPlan, dict]:
+    """(result, plan, record): the whole-run fit and its plan if it predicts most validation
+    parts better, else the segmented ones; the record goes to report.json ``shooting``."""
+    held = prepare_runs(held_data, sample_rate_hz, None, drive_timing, None, plan.shifts)
+    runs = prepare_runs(fit_data, sample_rate_hz, None, drive_timing, None, plan.shifts)
+    warm_start(runs, result)
+    fit_segment_states(result.structure, result.values, runs)
+    say("  whole runs instead of segments? fitting them and predicting the validation parts")
+    whole = fit(result.structure, runs)
+    before = per_run_heldout(result, held, ic_window_s)
+    after = per_run_heldout(whole, held, ic_window_s)
+    ratios = [np.log(after[k] / before[k]) for k in before if before[k] > 0 and np.isfinite(after[k])]
+    median = float(np.median(ratios)) if ratios else float("inf")
+    record = {"fcr_segments": result.fcr, "fcr_whole_runs": whole.fcr,
+              "median_log_ratio": median, "runs_better": int(sum(x < 0 for x in ratios)), "runs": len(ratios),
+              "heldout_rms_segments": before, "heldout_rms_whole_runs": after, "kept": bool(median < 0)}
+    if median < 0:
+        fitted = drive_shifts(whole.problem, whole.x0s)
+        shifts = {k: plan.shifts.get(k, 0.0) + v for k, v in fitted.items()}
+        plan = replace(plan, horizon_s=None, per_run_s={k: None for k in plan.per_run_s} if plan.per_run_s else {},
+                       source="validation", shifts=shifts)
+        say(f"  whole runs kept: {record['runs_better']} of {len(ratios)} validation parts predicted better "
+            f"(F_cr {result.fcr:.3e} -> {whole.fcr:.3e} rad^2 over longer windows)")
+        return whole, plan, record
+    say(f"  segments kept: whole runs predict {record['runs_better']} of {len(ratios)} validation parts better")
+    return result, plan, record
