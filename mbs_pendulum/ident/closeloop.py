@@ -47,7 +47,7 @@ from .identify import IdentificationResult, build_structure, fit_structure, prin
 from .parameters import EffectTerm, effect_parameters
 from .problem import IdentificationProblem, RunData, estimate_noise_floor, prepare_runs
 from .shooting import HorizonPlan, plan_stages
-from .validation import heldout_rms, split_for_validation
+from .validation import LATER_FRACTION, heldout_rms, split_for_validation
 from .whole_run_check import check_whole_runs
 
 
@@ -88,7 +88,7 @@ class CloseLoopResult:
     #: noise floor x (1 - unknowns / residuals): what a perfect model reaches with these unknowns [rad^2]
     floor_with_unknowns: float | None = None
     #: how the validation part was taken (``validation.split_for_validation``)
-    validation_protocol: str = "later fraction of every fit run"
+    validation_protocol: str = LATER_FRACTION
 
 
 #: close-loop's fits stop when three iterations together gain less than this (relative)
@@ -175,36 +175,30 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     structure, notes = build_structure(cfg, data)
     rate = cfg.spec.identification.sample_rate_hz
     fit_data, held_data, protocol = split_for_validation(data, settings.validation_fraction, run_names)
-    protocol_whole = protocol.endswith("held out whole")
     whole = prepare_runs(fit_data, rate, None, settings.drive_timing)
     floor = estimate_noise_floor(whole)
     progress = None if quiet else print_progress("  base ")
     say(f"close-loop: {len(whole)} runs for the fit (validation: {protocol}, {100 * settings.validation_fraction:.0f} %), "
         f"noise floor {floor:.3e} rad^2; fitting the base model")
     prior = structure.values()
-    base, runs, plan = plan_stages(
-        structure, fit_data, None, rate, floor,
-        lambda s, r: fit_structure(s, r, max_iterations=settings.max_iterations, progress=progress,
-                                   stall_rtol=STALL_RTOL),
-        settings.horizon_s, settings.drive_timing, say=say)
+    def fit(s, r):
+        return fit_structure(s, r, max_iterations=settings.max_iterations, progress=progress, stall_rtol=STALL_RTOL)
+
+    base, runs, plan = plan_stages(structure, fit_data, None, rate, floor, fit, settings.horizon_s,
+                                   settings.drive_timing, say=say)
     # whole runs vs segments is asked only of validation parts that are whole runs: a later
     # quarter of a run cannot judge a model meant to be simulated over the whole of it
-    if settings.horizon_s is None and held_data.runs and plan.horizon_s is not None and protocol_whole:
-        base, plan, check = check_whole_runs(
-            base, plan, fit_data, held_data, rate, settings.drive_timing, settings.ic_window_s,
-            lambda s, r: fit_structure(s, r, max_iterations=settings.max_iterations, progress=progress,
-                                       stall_rtol=STALL_RTOL), say)
+    if settings.horizon_s is None and held_data.runs and plan.horizon_s is not None and protocol != LATER_FRACTION:
+        base, plan, check = check_whole_runs(base, plan, fit_data, held_data, rate, settings.drive_timing,
+                                             settings.ic_window_s, fit, say)
         plan.whole_run_check = check
         runs = base.problem.runs
     notes = notes + [plan.describe()]
     base.notes = notes
     held_runs = []
     if held_data.runs:
-        h = plan.runs_horizon()
-        S = settings.ic_window_s
         held_runs = prepare_runs(held_data, rate, None, settings.drive_timing,
-                                 {k: None if v is None else v + S for k, v in h.items()} if isinstance(h, dict)
-                                 else None if h is None else h + S)
+                                 plan.runs_horizon(settings.ic_window_s))
 
     def heldout(res: IdentificationResult) -> float | None:
         return heldout_rms(res.structure, res.values, held_runs, settings.ic_window_s) if held_runs else None

@@ -74,9 +74,12 @@ class HorizonPlan:
                 "drive_shifts_s": {k: [float(x) for x in v] for k, v in self.shifts.items()},
                 "segments": "whole runs" if self.horizon_s is None else "independent windows"}
 
-    def runs_horizon(self) -> float | None | dict[str, float | None]:
-        """What ``prepare_runs(horizon_s=...)`` takes to cut the runs as this plan did."""
-        return dict(self.per_run_s) if self.per_run_s else self.horizon_s
+    def runs_horizon(self, extra_s: float = 0.0) -> float | None | dict[str, float | None]:
+        """What ``prepare_runs(horizon_s=...)`` takes to cut the runs as this plan did, each
+        horizon lengthened by extra_s [s] (e.g. an initial-state window before it)."""
+        if self.per_run_s:
+            return {k: None if v is None else v + extra_s for k, v in self.per_run_s.items()}
+        return None if self.horizon_s is None else self.horizon_s + extra_s
 
     def describe(self) -> str:
         if self.per_run_s and len(set(self.per_run_s.values())) > 1:
@@ -176,21 +179,22 @@ def horizon_grows(new: dict[str, float | None], old: dict[str, float | None] | N
     return False
 
 
-def warm_start(runs: list[RunData], previous, parents: set[str] | None = None) -> list[bool]:
+def _segment_key(run: RunData) -> tuple[str, float]:
+    """A segment's identity across stages: its run and its first instant [s]."""
+    return run.parent, round(float(run.t[0]), 9)
+
+
+def warm_start(runs: list[RunData], previous, parents: set[str] | None = None) -> None:
     """Start each new segment from the previous stage's fitted state of the segment that began
     at the same instant (horizons double from one stage to the next, so boundaries align):
     a chaotic record followed over a longer window needs the state the shorter fit found.
-    ``parents``: only the segments of these runs. Returns, per run, whether it was warm-started."""
+    ``parents``: only the segments of these runs."""
     n = previous.structure.n
-    fitted = {(r.parent, round(float(r.t[0]), 9)): x[: 2 * n] for r, x in zip(previous.problem.runs, previous.x0s)}
-    done = []
+    fitted = {_segment_key(r): x[: 2 * n] for r, x in zip(previous.problem.runs, previous.x0s)}
     for run in runs:
-        x = None if parents is not None and run.parent not in parents else \
-            fitted.get((run.parent, round(float(run.t[0]), 9)))
+        x = None if parents is not None and run.parent not in parents else fitted.get(_segment_key(run))
         if x is not None:
             run.x0 = np.concatenate([x, run.x0[2 * n:]])
-        done.append(x is not None)
-    return done
 
 
 def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs: list[RunData]) -> None:
@@ -263,7 +267,7 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
     plan = HorizonPlan(None, "data", longest_run_s=longest, **rates)
     values = structure.values()
     h_prev: dict[str, float | None] | None = None
-    res = runs = prev_runs = None
+    res = None
     level = floor_rad2
     for stage in range(max_stages):
         pred = predictability_horizon(structure, values, whole, level, min_horizon_s=min_horizon_s)
@@ -293,13 +297,12 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
                 plan.stages[-1]["per_run_s"] = stage_h
                 say(f"    back to the shorter horizon for {', '.join(sorted(worse))}: {describe_horizons(stage_h)}")
                 if not horizon_grows(stage_h, h_prev):
-                    runs = prev_runs  # nothing left to lengthen: the shorter stage's fit stands
-                    break
-                fitted_states = {(r.parent, round(float(r.t[0]), 9)): r.x0 for r in runs}
+                    break  # nothing left to lengthen: the shorter stage's fit stands
+                fitted_states = {_segment_key(r): r.x0 for r in runs}
                 runs = prepare_runs(data, sample_rate_hz, names, drive_timing, stage_h, plan.shifts)
                 for r in runs:
                     if r.parent not in worse:
-                        r.x0 = fitted_states[(r.parent, round(float(r.t[0]), 9))]
+                        r.x0 = fitted_states[_segment_key(r)]
                 warm_start(runs, res, worse)
         new = fit(structure, runs)
         if res is not None and new.fcr > GROWTH_TOLERANCE * max(res.fcr, floor_rad2):
@@ -309,9 +312,8 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
             say(f"  the fit over {describe_horizons(stage_h)} is worse "
                 f"(F_cr {new.fcr:.3e} vs {res.fcr:.3e}; worst: "
                 + ", ".join(f"{k} {v:.2e}" for k, v in worst.items()) + "): keeping the shorter horizons")
-            runs = prev_runs
             break
-        res, prev_runs = new, runs
+        res = new
         structure = res.structure
         values = res.values
         level = max(floor_rad2, res.fcr)

@@ -52,6 +52,8 @@ def split_later_fraction(data: ExperimentSet, fraction: float,
 
 #: unforced sets of at least this many runs hold out whole runs (every k-th) instead of later parts
 MIN_RUNS_FOR_WHOLE = 8
+#: the protocol of ``split_later_fraction`` (report.json "validation"."protocol" begins with it)
+LATER_FRACTION = "later fraction of every fit run"
 
 
 def split_for_validation(data: ExperimentSet, fraction: float,
@@ -63,7 +65,7 @@ def split_for_validation(data: ExperimentSet, fraction: float,
              and all(r.kind == "free" for r in runs))
     if not whole:
         fit, held = split_later_fraction(data, fraction, names)
-        return fit, held, "later fraction of every fit run"
+        return fit, held, LATER_FRACTION
     k = max(2, int(round(1.0 / fraction)))
     held = [r for i, r in enumerate(runs) if i % k == k - 1]
     fit = [r for i, r in enumerate(runs) if i % k != k - 1]
