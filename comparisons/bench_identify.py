@@ -25,7 +25,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mbs_pendulum.config import load_config  # noqa: E402
 from mbs_pendulum.data import read_experiments  # noqa: E402

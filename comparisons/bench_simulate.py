@@ -21,12 +21,10 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from analytic import ChainModel, gravity_torque, integrate, mass_matrix, resistance_torque, velocity_matrix  # noqa: E402
 from mbs_pendulum.config import load_config  # noqa: E402

@@ -27,7 +27,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from analytic import ChainModel, JointResistance, LumpedChain, NoForcing, physical_from_lumped  # noqa: E402
 from analytic.events import integrate_events  # noqa: E402

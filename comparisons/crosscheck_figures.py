@@ -22,7 +22,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from analytic import physical_from_lumped  # noqa: E402
 from mbs_pendulum.cli import _parse_set  # noqa: E402

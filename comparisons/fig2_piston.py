@@ -18,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from analytic.events import integrate_events  # noqa: E402
 from analytic.limiters import point_position  # noqa: E402

@@ -31,7 +31,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum  # noqa: E402
 from mbs_pendulum.limiter_spec import load_limited_config  # noqa: E402

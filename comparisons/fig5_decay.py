@@ -20,7 +20,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from analytic import ChainModel, RecordedForcing, integrate  # noqa: E402
 from mbs_pendulum.config import load_config  # noqa: E402

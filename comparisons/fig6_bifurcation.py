@@ -20,7 +20,6 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mbs_pendulum.analysis.bifurcation import BIFURCATIONS, hysteresis, plot_diagram, sweep  # noqa: E402
 

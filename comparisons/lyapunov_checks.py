@@ -29,7 +29,6 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from analytic.events import integrate_events  # noqa: E402
 from analytic.integrate import integrate  # noqa: E402

@@ -19,7 +19,6 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
 
 from mbs_pendulum.config import build_config, load_config  # noqa: E402
 from mbs_pendulum.data import read_experiments  # noqa: E402

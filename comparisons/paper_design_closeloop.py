@@ -11,7 +11,8 @@ right place) with F_cr <= 1.5 x the floor.
 
     python comparisons/paper_design_closeloop.py [--seeds 0,1] [--cases clean,air_drag,...] [--json]
 
-Writes comparisons/output/paper_design/{table.md,table.json}.
+Writes comparisons/output/paper_design/{table.md,table.json}; rows of earlier runs stay in
+the table (a case and seed run again replace their row), so seeds can be added one at a time.
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ def start_overrides(seed: int, spread: float) -> dict:
             "resistance.viscous": float(c1.resistance.viscous) * f(), "resistance.eps_s": float(c1.resistance.eps_s) * f()}
 
 
-def run_case(case: str, seed: int, spread: float, folder: Path) -> dict:
+def run_case(case: str, seed: int, spread: float, folder: Path, quiet: bool = True) -> dict:
     over, expected = CASES[case]
     truth = load_config("c1", over)
     design = RigDesign(periodic_hz=FREQUENCIES_HZ, record_s=20.0, transient_s=100.0, sample_rate_hz=100.0,
@@ -72,7 +73,7 @@ def run_case(case: str, seed: int, spread: float, folder: Path) -> dict:
     write_virtual_rig(truth, folder, design)
     start = load_config("c1", start_overrides(seed, spread))
     t0 = time.perf_counter()
-    res = close_loop(start, read_experiments(folder), CloseLoopSettings(max_effects=2), quiet=True)
+    res = close_loop(start, read_experiments(folder), CloseLoopSettings(max_effects=2), quiet=quiet)
     found = [t.to_json() for t in res.accepted]
     ok = (res.verdict == "none") if expected is None else (res.verdict == "effect_found" and expected in found)
     return {"case": case, "seed": seed, "verdict": res.verdict, "effects": found,
@@ -88,25 +89,33 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--spread", type=float, default=0.05, help="log-normal scatter of the start (default 0.05)")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--verbose", action="store_true", help="print close-loop's progress")
     args = ap.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
+    table = OUT / "table.json"
+    # rows of earlier runs are kept (a case re-run replaces its row): the table grows by seed
+    earlier = json.loads(table.read_text()) if table.exists() else []
     rows = []
     for seed in (int(s) for s in args.seeds.split(",")):
         for case in args.cases.split(","):
-            row = run_case(case, seed, args.spread, OUT / f"data_{case}_{seed}")
+            row = run_case(case, seed, args.spread, OUT / f"data_{case}_{seed}", not args.verbose)
             rows.append(row)
             print(f"{case:24s} seed {seed}: {row['verdict']:12s} {row['effects'] or ''} F_cr/floor "
                   f"{row['fcr_base_over_floor']:.2f} -> {row['fcr_final_over_floor']:.2f}, H {row['horizon_s']}, "
                   f"{row['seconds']:.0f} s {'ok' if row['pass'] else 'FAIL'}", file=sys.stderr, flush=True)
+    run_now = {(r["case"], r["seed"]) for r in rows}
+    order = list(CASES)
+    merged = [r for r in earlier if (r["case"], r["seed"]) not in run_now] + rows
+    merged.sort(key=lambda r: (r["seed"], order.index(r["case"]) if r["case"] in order else len(order)))
     lines = ["| case | seed | verdict | effects named | F_cr / floor (base → final) | horizon | time | pass |",
              "| --- | ---: | --- | --- | ---: | --- | ---: | --- |"]
-    for r in rows:
+    for r in merged:
         eff = ", ".join(f"{e['name']} {next(v for k, v in e.items() if k != 'name')}" for e in r["effects"]) or "-"
         hz = "whole runs" if r["horizon_s"] is None else f"{r['horizon_s']:.2g} s"
         lines.append(f"| {r['case']} | {r['seed']} | {r['verdict']} | {eff} | {r['fcr_base_over_floor']:.2f} → "
                      f"{r['fcr_final_over_floor']:.2f} | {hz} | {r['seconds']:.0f} s | {'yes' if r['pass'] else 'no'} |")
     (OUT / "table.md").write_text("\n".join(lines) + "\n")
-    (OUT / "table.json").write_text(json.dumps(rows, indent=2))
+    table.write_text(json.dumps(merged, indent=2))
     print(json.dumps(rows, indent=2) if args.json else "\n".join(lines))
     return 0 if all(r["pass"] for r in rows) else 1
 

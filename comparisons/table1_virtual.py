@@ -20,7 +20,6 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mbs_pendulum.config import PAPER_DAMPING, PAPER_INERTIA, PAPER_MOMENT, PAPER_TORQUE, load_config  # noqa: E402
 from mbs_pendulum.data import read_experiments  # noqa: E402

@@ -101,12 +101,9 @@ def cmd_identify(args: argparse.Namespace) -> int:
     if args.starts < 1:
         raise MbsPendulumError(f"--starts {args.starts}: give at least 1")
     _check_positive("--horizon", args.horizon)
-    try:
-        res = identify(cfg, data, args.out, args.optimizer, args.resume, args.quiet, fit_runs, args.starts,
-                       args.spread, args.seed, args.workers, args.scheduler, horizon_s=args.horizon,
-                       drive_timing=args.drive_timing, data_start=start)
-    except RuntimeError as exc:  # an executor that cannot be used (e.g. dask missing)
-        raise MbsPendulumError(str(exc)) from None
+    res = identify(cfg, data, args.out, args.optimizer, args.resume, args.quiet, fit_runs, args.starts,
+                   args.spread, args.seed, args.workers, args.scheduler, horizon_s=args.horizon,
+                   drive_timing=args.drive_timing, data_start=start)
     print(f"identified {cfg.name} on {len(fit_runs)} runs: F_cr {res.fcr:.4e} rad^2 "
           f"({res.fit.evaluations:.0f} evaluations, {res.fit.seconds:.1f} s); wrote {args.out}/report.md")
     if res.multistart:

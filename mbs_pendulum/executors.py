@@ -21,26 +21,50 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any, Callable, Sequence
 
+from .errors import MbsPendulumError
 
-class ExecutorError(RuntimeError):
+
+class ExecutorError(MbsPendulumError, RuntimeError):
     """The requested executor cannot be used (message says why)."""
 
 
-def dask_client(scheduler: str):
-    """A ``dask.distributed.Client`` connected to ``scheduler``."""
+def dask_client(scheduler: str, timeout_s: float = 30.0):
+    """A ``dask.distributed.Client`` connected to ``scheduler`` (waits up to ``timeout_s`` [s])."""
     try:
         from dask.distributed import Client
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ExecutorError("--scheduler needs dask.distributed (pip install 'dask[distributed]')") from exc
-    return Client(scheduler)
+        raise ExecutorError("--scheduler needs dask.distributed (pip install 'mbs-pendulum[dask]')") from exc
+    try:
+        return Client(scheduler, timeout=timeout_s)
+    except (OSError, TimeoutError) as exc:
+        raise ExecutorError(f"--scheduler {scheduler}: no Dask scheduler answered within {timeout_s:g} s") from exc
 
 
 def map_tasks(fn: Callable[..., Any], jobs: Sequence[tuple], workers: int | None = None,
-              scheduler: str | None = None) -> list:
-    """[fn(*job) for job in jobs], run as the module docstring says."""
+              scheduler: str | None = None, timeout_s: float = 30.0) -> list:
+    """[fn(*job) for job in jobs], run as the module docstring says.
+
+    Parameters
+    ----------
+    fn : callable
+        A module-level function (it is pickled to the workers).
+    jobs : sequence of tuple
+        The positional arguments of each call.
+    workers : int, optional
+        Local processes (default: the CPU count; 1 runs in this process).
+    scheduler : str, optional
+        A Dask distributed scheduler address; the jobs run on its workers.
+    timeout_s : float
+        How long to wait for the scheduler to answer [s].
+
+    Returns
+    -------
+    list
+        The results in the order of ``jobs``.
+    """
     jobs = list(jobs)
     if scheduler:
-        client = dask_client(scheduler)
+        client = dask_client(scheduler, timeout_s)
         try:
             return client.gather([client.submit(fn, *job, pure=False) for job in jobs])
         finally:

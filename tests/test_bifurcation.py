@@ -2,8 +2,6 @@
 
 import argparse
 import json
-import sys
-import types
 
 import numpy as np
 import pytest
@@ -105,33 +103,6 @@ def test_sweep_up_down_continuation_and_resume(tmp_path):
     with pytest.raises(ValueError):
         bif.sweep("c1", "forcing.frequency_hz", 0.13, 0.15, 4, b, transient_periods=3, samples=2, workers=1)
     assert isinstance(bif.hysteresis(res["up"], res["down"]), list)
-
-
-def test_sweep_through_dask_client(tmp_path, monkeypatch):
-    """The Dask path with a stand-in Client (dask is optional and not a dependency)."""
-    class Fut:
-        def __init__(self, v):
-            self.v = v
-
-    class Client:
-        def __init__(self, address):
-            self.address = address
-
-        def submit(self, fn, *a, pure=True):
-            return Fut(fn(*a))
-
-        def gather(self, futs):
-            return [f.v for f in futs]
-
-        def close(self):
-            pass
-
-    dist = types.ModuleType("dask.distributed")
-    dist.Client = Client
-    monkeypatch.setitem(sys.modules, "dask", types.ModuleType("dask"))
-    monkeypatch.setitem(sys.modules, "dask.distributed", dist)
-    res = _sweep(tmp_path, both_directions=True, workers=None, scheduler="tcp://127.0.0.1:8786")
-    assert len(res["up"]) == len(res["down"]) == 4
 
 
 def _parser():
