@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 from analytic import physical_from_lumped  # noqa: E402
 from mbs_pendulum.cli import _parse_set  # noqa: E402
 from mbs_pendulum.config import load_config  # noqa: E402
-from mbs_pendulum.crosscheck import crosscheck  # noqa: E402
+from mbs_pendulum.agreement import crosscheck  # noqa: E402
 from mbs_pendulum.pinocchio_model import closed_form_errors  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "output"

@@ -30,7 +30,7 @@ def _parse_set(items: Sequence[str]) -> dict[str, Any]:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .config import load_config
     from .plots import plot_angles, plot_phase
-    from .simulate import simulate, write_run
+    from .simulation import simulate, write_run
 
     cfg = load_config(args.config, _parse_set(args.set))
     result = simulate(cfg, args.backend)
@@ -56,7 +56,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_crosscheck(args: argparse.Namespace) -> int:
     from .config import load_config
-    from .crosscheck import crosscheck
+    from .agreement import crosscheck
 
     cfg = load_config(args.config, _parse_set(args.set))
     res = crosscheck(cfg, n_states=args.states, seed=args.seed)
@@ -65,18 +65,6 @@ def cmd_crosscheck(args: argparse.Namespace) -> int:
     else:
         print(res.table())
     return 0
-
-
-EXAMPLES = ("example-rig",)
-
-
-def _data_dir(arg: str) -> str:
-    """DATA_DIR, or the folder of a bundled example ('example-rig')."""
-    if not Path(arg).exists() and arg in EXAMPLES:
-        from importlib import resources
-
-        return str(resources.files("mbs_pendulum.examples") / arg.replace("-", "_"))
-    return arg
 
 
 def _split_holdout(data, fraction: float):
@@ -90,21 +78,18 @@ def _split_holdout(data, fraction: float):
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from .data import read_experiments
-    from .ident.identify import identify
-    from .ident.start_model import start_config
+    from .api import data_folder, identify
 
-    args.data_dir = _data_dir(args.data_dir)
-    data = read_experiments(args.data_dir)
+    data, args.data_dir = data_folder(args.data_dir)
     fit_runs, held = _split_holdout(data, args.holdout)
-    cfg, start = start_config(args.data_dir, data, args.model, _parse_set(args.set), fit_runs)
     if args.starts < 1:
         raise MbsPendulumError(f"--starts {args.starts}: give at least 1")
     _check_positive("--horizon", args.horizon)
-    res = identify(cfg, data, args.out, args.optimizer, args.resume, args.quiet, fit_runs, args.starts,
-                   args.spread, args.seed, args.workers, args.scheduler, horizon_s=args.horizon,
-                   drive_timing=args.drive_timing, data_start=start)
-    print(f"identified {cfg.name} on {len(fit_runs)} runs: F_cr {res.fcr:.4e} rad^2 "
+    res = identify(data, args.model, args.out, fit_runs, _parse_set(args.set), optimizer=args.optimizer,
+                   resume=args.resume, quiet=args.quiet, starts=args.starts, spread=args.spread, seed=args.seed,
+                   workers=args.workers, scheduler=args.scheduler, horizon_s=args.horizon,
+                   drive_timing=args.drive_timing)
+    print(f"identified {res.model_name} on {len(fit_runs)} runs: F_cr {res.fcr:.4e} rad^2 "
           f"({res.fit.evaluations:.0f} evaluations, {res.fit.seconds:.1f} s); wrote {args.out}/report.md")
     if res.multistart:
         m = res.multistart
@@ -119,43 +104,33 @@ def _check_positive(option: str, value: float | None) -> None:
 
 
 def cmd_close_loop(args: argparse.Namespace) -> int:
-    from .data import read_experiments
-    from .ident.closeloop import CloseLoopSettings, close_loop
-    from .ident.closeloop_report import write_closeloop_outputs, write_holdout
-    from .ident.start_model import start_config
+    from .api import close_loop, data_folder
+    from .ident.closeloop import CloseLoopSettings
 
-    args.data_dir = _data_dir(args.data_dir)
-    data = read_experiments(args.data_dir)
+    data, args.data_dir = data_folder(args.data_dir)
     fit_runs, held = _split_holdout(data, args.holdout)
     _check_positive("--horizon", args.horizon)
     if not 0 <= args.validation < 1:
         raise MbsPendulumError(f"--validation {args.validation}: give a fraction in [0, 1)")
-    cfg, start = start_config(args.data_dir, data, args.model, _parse_set(args.set), fit_runs)
     settings = CloseLoopSettings(max_effects=args.max_effects, horizon_s=args.horizon, drive_timing=args.drive_timing,
                                  validation_fraction=args.validation)
-    res = close_loop(cfg, data, settings, args.quiet, fit_runs)
-    out = Path(args.out)
-    extra = {"fit_runs": fit_runs, "holdout_runs": held, "start": start or {"model": args.model}}
-    write_closeloop_outputs(res, cfg, data, out, extra)
-    if held:
-        write_holdout(out, data, held, args.drive_timing)
+    res = close_loop(data, args.model, args.out, settings, fit_runs, _parse_set(args.set), args.quiet)
     print(f"close-loop: verdict {res.verdict}; effects {[t.label() for t in res.accepted] or 'none'}; "
-          f"F_cr {res.base.fcr:.3e} -> {res.final.fcr:.3e} rad^2 (floor {res.noise_floor:.3e}); wrote {out}/report.md")
+          f"F_cr {res.base.fcr:.3e} -> {res.final.fcr:.3e} rad^2 (floor {res.noise_floor:.3e}); "
+          f"wrote {args.out}/report.md")
     return 0
 
 
 def cmd_predict(args: argparse.Namespace) -> int:
-    from .data import read_experiments
-    from .predict import load_model, predict
+    from .api import data_folder, predict
 
-    args.data_dir = _data_dir(args.data_dir)
-    data = read_experiments(args.data_dir)
-    cfg = load_model(args.model, data.links)
-    res = predict(cfg, data, None, args.ic_window, args.horizon, args.drive_timing)
+    data, args.data_dir = data_folder(args.data_dir)
+    res = predict(args.model, data, None, args.ic_window, args.horizon, args.drive_timing)
     if args.json:
         print(json.dumps(res, indent=2))
     else:
-        print(f"{cfg.name} on {args.data_dir}: RMS {res['rms_rad']:.4e} rad over {len(res['runs'])} runs")
+        print(f"{res.get('model', args.model)} on {args.data_dir}: RMS {res['rms_rad']:.4e} rad over "
+              f"{len(res['runs'])} runs")
         for r in res["runs"]:
             print(f"  {r['name']:24s} {r['rms_rad']:.4e} rad  ({r['duration_s']:.1f} s)")
     return 0

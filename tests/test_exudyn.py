@@ -342,7 +342,7 @@ class _FailingSolver:
 
 
 def test_solver_failure_raises_integration_error_with_partial(c1_physical: PhysicalChain) -> None:
-    """A failed run raises analytic.IntegrationError (what mbs_pendulum.simulate catches) with the
+    """A failed run raises analytic.IntegrationError (what mbs_pendulum.simulation catches) with the
     samples of the segments before it attached."""
     model, te = c1_model(0.2), grid(10.0)
     ex = ExudynChain(model, c1_physical)

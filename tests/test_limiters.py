@@ -144,7 +144,7 @@ def test_cli_simulate_writes_the_event_log(tmp_path) -> None:
 @pytest.mark.skipif(not _wired(), reason="ConfigSpec has no `limiters` field yet")
 def test_crosscheck_compares_penalty_contact_with_the_reference() -> None:
     from mbs_pendulum.config import load_config
-    from mbs_pendulum.crosscheck import crosscheck
+    from mbs_pendulum.agreement import crosscheck
 
     cfg = load_config("fig3_periodic", {"simulation.t_end_s": 3.0})
     res = crosscheck(cfg, n_states=10)

@@ -14,7 +14,7 @@ from analytic import integrate
 from mbs_pendulum.cli import main
 from mbs_pendulum.config import build_config
 from mbs_pendulum.data import read_experiments, write_manifest, write_run_csv
-from mbs_pendulum.predict import predict
+from mbs_pendulum.prediction import predict
 
 from .conftest import SHARED_DATA
 
@@ -82,7 +82,7 @@ def test_published_model_is_accepted() -> None:
     if not (folder / "published_model.yaml").is_file():
         pytest.skip(f"no Multi-Arm data at {folder} (set MBS_PENDULUM_DATA)")
     data = read_experiments(folder)
-    from mbs_pendulum.predict import load_model
+    from mbs_pendulum.prediction import load_model
 
     cfg = load_model(folder / "published_model.yaml", data.links)
     assert cfg.n_links == 1

@@ -34,12 +34,15 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from mbs_pendulum.executors import map_tasks
 from mbs_pendulum.jsonl import read_jsonl
+
+#: a plain function value -> ChainConfig (module-level, so that worker processes can import it)
+Builder = Callable[[float], Any]
 
 SWEEP_META = "sweep.json"
 BIFURCATIONS = "bifurcations.json"
@@ -55,10 +58,18 @@ class Branch:
     x0: tuple[float, ...] | None = None
 
 
-def _build(doc: dict, base: str | None, source: str | None, param: str, value: float):
+def _build(doc: dict | None, base: str | None, source: str | None, param: "str | Builder", value: float):
+    """The config at one value: ``param(value)`` for a builder, else the dotted path set in doc."""
+    if callable(param):
+        return param(float(value))
     from mbs_pendulum.config import apply_overrides, build_config
 
     return build_config(apply_overrides(doc, {param: float(value)}, source), source, Path(base) if base else None)
+
+
+def param_label(param: "str | Builder") -> str:
+    """The swept quantity's name: the dotted path, or the builder function's name."""
+    return param if isinstance(param, str) else getattr(param, "__name__", type(param).__name__)
 
 
 def read_records(path: Path) -> list[dict]:
@@ -66,7 +77,8 @@ def read_records(path: Path) -> list[dict]:
     return read_jsonl(path)
 
 
-def run_branch(doc: dict, base: str | None, source: str | None, param: str, branch: Branch, out_dir: str,
+def run_branch(doc: dict | None, base: str | None, source: str | None, param: "str | Builder", branch: Branch,
+               out_dir: str,
                transient_periods: int = 20, samples: int = 10, rtol: float = 1e-8, atol: float = 1e-10,
                floquet: bool = False) -> str:
     """Run (or resume) one branch, appending to out_dir/<name>.jsonl; returns the path."""
@@ -94,7 +106,7 @@ def run_branch(doc: dict, base: str | None, source: str | None, param: str, bran
             T = float(cfg.model.forcing.period_s)
             grid = T * np.arange(transient_periods + samples + 1)
             rec: dict[str, Any] = {"branch": branch.name, "direction": branch.direction, "index": i,
-                                   "param": param, "value": float(v), "failed": None}
+                                   "param": param_label(param), "value": float(v), "failed": None}
             try:
                 log = None
                 t_meas = grid[transient_periods]
@@ -129,24 +141,54 @@ def run_branch(doc: dict, base: str | None, source: str | None, param: str, bran
     return str(path)
 
 
-def sweep(config: str | dict, param: str, start: float, stop: float, steps: int, out_dir: str | Path,
+def sweep(config: str | dict | None, param: "str | Builder", start: float, stop: float, steps: int,
+          out_dir: str | Path,
           both_directions: bool = True, workers: int | None = None, scheduler: str | None = None,
           transient_periods: int = 20, samples: int = 10, initial_states: list | None = None,
           overrides: dict | None = None, rtol: float = 1e-8, atol: float = 1e-10,
           floquet: bool = False) -> dict[str, list[dict]]:
-    """Sweep ``param`` over linspace(start, stop, steps) upward (and downward), each branch
-    (direction x initial state) one task; returns {branch name: records}. Resumes from
-    out_dir if it holds a sweep with the same settings (else raises ValueError).
-    ``floquet``: also the Floquet multipliers of every periodic step (``sweep_events``);
-    the bifurcations found along the branches are written to out_dir/bifurcations.json."""
+    """Sweep a parameter over linspace(start, stop, steps) upward (and downward) with continuation.
+
+    Parameters
+    ----------
+    config : str, dict or None
+        A YAML path or preset name, or a config document; ignored (may be None) when
+        ``param`` is a builder.
+    param : str or callable
+        A dotted config path (e.g. ``forcing.frequency_hz``, in the config's units), or a
+        plain function ``build(value) -> ChainConfig`` (module-level when the branches run
+        in worker processes or on a Dask cluster).
+    start, stop : float
+        The range swept (in the parameter's units); ``steps`` values.
+    out_dir : str or Path
+        One JSONL file per branch, ``sweep.json`` and ``bifurcations.json``; a sweep with
+        the same settings there is resumed (a different one raises ValueError).
+    both_directions : bool
+        Also sweep downward (hysteresis).
+    workers, scheduler
+        Local processes, or a Dask distributed scheduler address (``executors.map_tasks``).
+    transient_periods, samples : int
+        Forcing periods skipped, then stroboscopic samples taken, at each value.
+    floquet : bool
+        Also the Floquet multipliers of every periodic step (``sweep_events``).
+
+    Returns
+    -------
+    dict
+        {branch name: records}; each record as the module docstring says.
+    """
     from mbs_pendulum.config import apply_overrides, load_yaml
 
-    if isinstance(config, dict):
+    if callable(param):
+        if overrides:
+            raise ValueError("overrides apply to a dotted-path sweep; a builder function returns the whole config")
+        doc, source, base = None, None, None
+    elif isinstance(config, dict):
         doc, source, base = config, None, None
     else:
         doc, source, base_p = load_yaml(config)
         base = str(base_p)
-    if overrides:
+    if overrides and doc is not None:
         doc = apply_overrides(doc, overrides, source)
     values = np.linspace(float(start), float(stop), int(steps))
     up, down = tuple(np.sort(values).tolist()), tuple(np.sort(values)[::-1].tolist())
@@ -160,7 +202,7 @@ def sweep(config: str | dict, param: str, start: float, stop: float, steps: int,
             branches.append(Branch("down" + tag, "down", down, xt))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    meta = {"param": param, "values": values.tolist(), "both_directions": both_directions,
+    meta = {"param": param_label(param), "values": values.tolist(), "both_directions": both_directions,
             "transient_periods": transient_periods, "samples": samples, "rtol": rtol, "atol": atol,
             "floquet": floquet,
             "branches": [b.name for b in branches], "initial_states": [None if x is None else list(map(float, x))

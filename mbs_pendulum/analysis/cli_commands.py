@@ -26,15 +26,14 @@ def _parse_set(items):
 
 
 def cmd_lyapunov(args: argparse.Namespace) -> int:
+    from mbs_pendulum.api import lyapunov_spectrum
     from mbs_pendulum.config import load_config
 
-    from .lyapunov import lyapunov_spectrum, plot_running
+    from .lyapunov import plot_running
 
     from analytic.integrate import IntegrationError
 
     cfg = load_config(args.config, _parse_set(args.set))
-    if not hasattr(cfg.model.forcing, "period_s"):
-        raise MbsPendulumError(f"{cfg.source}: forcing.type: a periodic forcing (square or sine) is needed")
     t = time.perf_counter()
     every = max(1, args.periods // 10)
 
@@ -51,10 +50,8 @@ def cmd_lyapunov(args: argparse.Namespace) -> int:
     elif args.resume:
         raise MbsPendulumError("--resume needs --out DIR (the checkpoint is DIR/lyapunov_checkpoint.npz)")
     try:
-        res = lyapunov_spectrum(cfg.model, cfg.x0, periods=args.periods, transient_periods=args.transient,
-                                h_max=args.h_max, phase=not args.no_phase, contacts=cfg.limiters or None,
-                                rtol=cfg.rtol, atol=cfg.atol, progress=show, checkpoint=ckpt,
-                                resume=args.resume)
+        res = lyapunov_spectrum(cfg, periods=args.periods, transient_periods=args.transient, h_max=args.h_max,
+                                phase=not args.no_phase, progress=show, checkpoint=ckpt, resume=args.resume)
     except (ValueError, FloatingPointError, IntegrationError) as exc:
         raise MbsPendulumError(f"{cfg.source}: {exc}") from None
     wall = time.perf_counter() - t
@@ -105,35 +102,15 @@ def cmd_floquet(args: argparse.Namespace) -> int:
     from analytic.integrate import IntegrationError
     from mbs_pendulum.config import load_config
 
-    from .poincare import off_contact_start, refine_periodic_orbit, stroboscopic_map
-    from .sweep_events import attractor_period
+    from .floquet import floquet
 
     cfg = load_config(args.config, _parse_set(args.set))
-    if not hasattr(cfg.model.forcing, "period_s"):
-        raise MbsPendulumError(f"{cfg.source}: forcing.type: a periodic forcing (square or sine) is needed")
-    contacts = cfg.limiters or None
-    T = float(cfg.model.forcing.period_s)
     t = time.perf_counter()
     try:
-        t0, x = off_contact_start(cfg.model, contacts or [], cfg.x0, args.transient)
-        k = args.period
-        if k is None:
-            samples, y = [x], x
-            for _ in range(2 * args.max_period):
-                y = stroboscopic_map(cfg.model, y, t0, 1, 1e-10, 1e-12, contacts)
-                samples.append(y)
-                t0 += T
-            x = y
-            k = attractor_period(np.array(samples), tol=1e-5)
-            if k is None:
-                raise MbsPendulumError(f"{cfg.source}: no periodic attractor of period <= {args.max_period} "
-                                       f"after {args.transient} transient periods; give --period K or a longer "
-                                       "--transient (the attractor may be quasi-periodic or chaotic)")
-        orbit = refine_periodic_orbit(cfg.model, x, k, t0, contacts, tol=args.tol)
+        orbit = floquet(cfg, args.period, args.transient, args.max_period, args.tol)
     except (ValueError, FloatingPointError, IntegrationError) as exc:
         raise MbsPendulumError(f"{cfg.source}: {exc}") from None
-    if orbit is None:
-        raise MbsPendulumError(f"{cfg.source}: Newton shooting on the {k}-periodic map did not converge")
+    T = float(cfg.model.forcing.period_s)
     wall = time.perf_counter() - t
     lam = orbit.exponents(T)
     out = {"config": cfg.name, "period": orbit.k, "t0_s": orbit.t0, "x": orbit.x.tolist(),

@@ -115,6 +115,9 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
         md.append(f"- step: {r['chosen']} F_cr {r['fcr_before']:.4e} -> {r['fcr_chosen']:.4e} rad², held-out "
                   f"{_fmt(r.get('heldout_rms_before'))} -> {_fmt(r.get('heldout_rms_after'))} rad: "
                   f"{'kept' if r.get('kept') else 'not kept'}")
+        for b in r.get("backward", []):
+            md.append(f"  - re-tested without {b['term']}: F_cr {b['fcr_without']:.4e} rad², held-out "
+                      f"{_fmt(b.get('heldout_rms_without'))} rad: {'removed' if b['dropped'] else 'kept'}")
     if res.partial:
         md.append(f"- partial improvement by {', '.join(t.label() for t in res.partial)} did not reach the floor: "
                   "not claimed as the missing effect")
@@ -156,7 +159,7 @@ def write_holdout(out: Path, data: ExperimentSet, held: list[str], drive_timing:
     runs, under each protocol of HOLDOUT_PROTOCOLS; added to report.json ``holdout`` (the
     default protocol's numbers at its top level, as before) and to report.md."""
     from ..config import build_config, load_config
-    from ..predict import predict
+    from ..prediction import predict
     from ..published import published_config
 
     models = {"base": load_config(out / "base_model.yaml"), "final": load_config(out / "final_model.yaml")}

@@ -128,6 +128,8 @@ class IdentificationResult:
     plan: object | None = None
     #: the equation-error start's report, when the start came from the data
     data_start: dict | None = None
+    #: the starting config's name (``ChainConfig.name``), set by ``identify``
+    model_name: str | None = None
 
     @property
     def fcr(self) -> float:
@@ -223,6 +225,7 @@ def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: 
     res.notes = notes + [plan.describe()]
     res.plan = plan
     res.data_start = data_start
+    res.model_name = cfg.name
     if summary:
         res.multistart = summary
         res.notes.append(f"multistart: {summary['starts']} starts (spread {spread:g}), best F_cr "

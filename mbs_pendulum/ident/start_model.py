@@ -26,7 +26,7 @@ def start_config(data_dir: str | Path, data: ExperimentSet, model: str | None,
             from ..config import load_config
 
             return load_config(model, overrides), None
-        from ..predict import load_model
+        from ..prediction import load_model
 
         return load_model(model, data.links), None
     from .data_start import start_from_data
