@@ -107,3 +107,38 @@ def test_cli_report_contract(offset_report: tuple[dict, Path]) -> None:
     assert doc["validation"]["heldout_rms_before"] > doc["validation"]["heldout_rms_after"] > 0
     assert all({"heldout_rms_before", "heldout_rms_after", "kept"} <= set(r) for r in doc["rounds"])
     assert doc["shooting"]["source"] == "data" and doc["noise_floor_with_unknowns"] <= doc["noise_floor_estimate"]
+
+
+@pytest.mark.parametrize("offset_rad, removed", [(0.0, True), (0.03, False)])
+def test_backward_step_removes_a_term_the_next_one_made_redundant(tmp_path: Path, offset_rad: float,
+                                                                  removed: bool) -> None:
+    """Stepwise regression's backward step (``drop_redundant``): with a drive asymmetry in the
+    data, a sensor offset on link 1 accepted first is removed once the asymmetry is in (it
+    tilts the same equilibrium); when the data do hold an offset, it stays."""
+    from mbs_pendulum.ident.closeloop import drop_redundant
+    from mbs_pendulum.ident.identify import build_structure, fit_structure
+    from mbs_pendulum.ident.parameters import EffectTerm
+    from mbs_pendulum.ident.problem import estimate_noise_floor, prepare_runs
+
+    effects = {"sensor_offset": {"offset_rad": [offset_rad, 0.0, 0.0]}} if offset_rad else {}
+    data = read_experiments(rig(tmp_path, effects, 0.12))
+    # the start: the accepted pair off the truth (offset 20 mrad, asymmetry half its value)
+    cfg = load_config("c1", {**START, "forcing.asymmetry_nm": 0.06,
+                             "effects": {"sensor_offset": {"offset_rad": [0.02, 0.0, 0.0]}}})
+    structure, _ = build_structure(cfg, data)
+    offset, asym = EffectTerm("sensor_offset", 1), EffectTerm("forcing_asymmetry", 1)
+    assert {offset, asym} <= set(structure.terms)
+    runs = prepare_runs(data, 40.0)
+    floor = estimate_noise_floor(runs)
+    fit = fit_structure(structure, runs, max_iterations=40)
+    accepted = [offset, asym]
+    kept, _, tests, gone = drop_redundant(fit, None, accepted, runs, FLOOR_FACTOR * floor, 0.05, 40,
+                                          lambda r: None)
+    assert [t["term"] for t in tests] == [offset.to_json()]
+    assert (gone == [offset]) is removed and (accepted == [asym]) is removed
+    assert asym in kept.structure.terms
+    assert (offset in kept.structure.terms) is not removed
+    if removed:  # the reduced model explains the data
+        assert kept.fcr <= FLOOR_FACTOR * floor
+    else:  # the fit handed in is kept as it was
+        assert kept is fit and tests[0]["fcr_without"] > 1.05 * fit.fcr

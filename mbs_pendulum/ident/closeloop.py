@@ -28,6 +28,9 @@
    out of reach, and a 10 % drop over thousands of samples is no accident) *and* it lowers
    the held-out prediction error (state fitted to the first ``ic_window_s`` of each
    held-out window, the next horizon scored); else stop.
+   Once a second term is in, every earlier one is re-tested by a fit without it
+   (``drop_redundant``, the backward step of stepwise regression) and goes if it is no
+   longer needed; a term so removed is not offered again.
 5. Verdict: ``effect_found`` if the effects added bring F_cr to <= floor_factor x floor;
    otherwise ``unexplained``, with the residual localised (link, state variable) and
    any partial improvement reported but not claimed as the missing physics.
@@ -145,6 +148,38 @@ def screen_terms(current: IdentificationResult, runs: list[RunData], candidates:
     return sorted(out, key=lambda d: -d["score"])
 
 
+def drop_redundant(current: IdentificationResult, current_held: float | None, accepted: list[EffectTerm],
+                   runs: list[RunData], floor_target: float, max_rise: float, iterations: int,
+                   heldout) -> tuple[IdentificationResult, float | None, list[dict], list[EffectTerm]]:
+    """Stepwise regression's backward step: after a term enters, every earlier term is
+    re-tested by a re-fit without it (warm, from the current values). A term goes if the
+    model without it still reaches the floor target, or if its F_cr rises by less than
+    ``max_rise`` (relative) and its held-out error is no worse. Two library terms can mimic
+    one another over short horizons (a sensor offset on link 1 and a constant drive torque
+    tilt the same equilibrium); the first one in may be the wrong one, and a model holding
+    both can sit in a local minimum of their near-collinear pair.
+
+    Returns the (possibly reduced) fit, its held-out error, one record per test and the
+    terms removed (``accepted`` is updated in place).
+    """
+    tests, removed = [], []
+    for term in list(accepted[:-1]):
+        s = current.structure.without_term(term)
+        prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
+        z0 = prob.pack({k: v for k, v in current.values.items() if k in s.names}, current.x0s)
+        fit = fit_structure(s, runs, max_iterations=iterations, z0=z0, stall_rtol=STALL_RTOL)
+        held = heldout(fit)
+        held_ok = held is None or current_held is None or held <= current_held
+        drop = fit.fcr <= floor_target or (fit.fcr <= (1.0 + max_rise) * current.fcr and held_ok)
+        tests.append({"term": term.to_json(), "fcr_without": fit.fcr, "fcr_with": current.fcr,
+                      "heldout_rms_without": held, "dropped": bool(drop)})
+        if drop:
+            accepted.remove(term)
+            removed.append(term)
+            current, current_held = fit, held
+    return current, current_held, tests, removed
+
+
 def localise(res: IdentificationResult, runs: list[RunData]) -> dict:
     """Where the residual lives: per-link share of the squared residual, and the (link,
     state variable) whose bin means explain most of it."""
@@ -212,8 +247,11 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     accepted: list[EffectTerm] = []
     rounds: list[dict] = []
     forced = data.amplitude_nm is not None
+    dropped: list[EffectTerm] = []  # a term the backward step removed is not offered again
     while len(accepted) < settings.max_effects and current.fcr > settings.floor_factor * floor_eff:
-        candidates = current.structure.candidate_terms(forced)
+        candidates = [t for t in current.structure.candidate_terms(forced) if t not in dropped]
+        if not candidates:
+            break
         ranked = screen_terms(current, runs, candidates, floor_eff, settings.screen_iterations, settings.workers)
         say(f"  F_cr {current.fcr:.3e} = {current.fcr / floor:.2f} x floor; best: " +
             ", ".join(f"{d['term'].label()} {d['score']:.2f}" for d in ranked[:5]))
@@ -242,8 +280,17 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
             break
         accepted.append(cand["term"])
         current, current_held = fit, fit_held
-        current.notes = notes
         say(f"  added {cand['term'].label()}: F_cr {current.fcr:.3e} ({current.fcr / floor:.2f} x floor)")
+        if len(accepted) > 1:
+            current, current_held, tests, removed = drop_redundant(current, current_held, accepted, runs,
+                                                          settings.floor_factor * floor_eff, settings.min_drop / 2,
+                                                          settings.max_iterations, heldout)
+            rounds[-1]["backward"] = tests
+            for t in tests:
+                say(f"    without {t['term']}: F_cr {t['fcr_without']:.3e}" +
+                    (" -> removed" if t["dropped"] else " -> kept"))
+            dropped += removed
+        current.notes = notes
     explained = current.fcr <= settings.floor_factor * floor_eff
     if not accepted:
         verdict = "none" if explained else "unexplained"

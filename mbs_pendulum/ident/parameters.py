@@ -217,6 +217,14 @@ class ModelStructure:
                     default=1e-3)
         return replace(self, parameters=self.parameters + effect_parameters(term, scale), terms=self.terms + [term])
 
+    def without_term(self, term: EffectTerm) -> "ModelStructure":
+        """The structure with term and its parameters removed (the inverse of ``with_term``)."""
+        if term not in self.terms:
+            return self
+        names = {p.name for p in effect_parameters(term, 1.0)}
+        return replace(self, parameters=[p for p in self.parameters if p.name not in names],
+                       terms=[t for t in self.terms if t != term])
+
     def candidate_terms(self, forced: bool) -> list[EffectTerm]:
         """Every library term not yet in the model (drive terms only for forced data)."""
         out = []
