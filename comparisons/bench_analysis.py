@@ -27,15 +27,14 @@ import time
 from pathlib import Path
 
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from analytic.events import integrate_events  # noqa: E402
-from analytic.integrate import integrate  # noqa: E402
+from analytic.events import integrate_events
+from analytic.integrate import integrate
 
-from mbs_pendulum.analysis.bifurcation import sweep  # noqa: E402
-from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum  # noqa: E402
-from mbs_pendulum.config import load_config  # noqa: E402
-from mbs_pendulum.limiter_spec import load_limited_config  # noqa: E402
+from mbs_pendulum.analysis.bifurcation import sweep
+from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum
+from mbs_pendulum.config import load_config
 
 
 def main(argv=None) -> int:
@@ -47,7 +46,8 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     cfg = load_config("c1")
     lyapunov_spectrum(cfg.model, cfg.x0, periods=1)  # warm-up (compile / cache load)
-    fig3, contacts, _ = load_limited_config("fig3_chaotic")
+    fig3 = load_config("fig3_chaotic")
+    contacts = fig3.limiters
     lyapunov_spectrum(fig3.model, fig3.x0, periods=2, transient_periods=1, contacts=contacts)
     with tempfile.TemporaryDirectory() as d:
         sweep("c1", "forcing.frequency_hz", 0.13, 0.14, 3, Path(d) / "warm", workers=1)

@@ -26,13 +26,13 @@ from pathlib import Path
 import numpy as np
 
 
-from mbs_pendulum.config import load_config  # noqa: E402
-from mbs_pendulum.data import read_experiments  # noqa: E402
-from mbs_pendulum.ident.identify import build_structure, fit_structure, initial_fcr  # noqa: E402
-from mbs_pendulum.ident.parameters import values_from_lumped  # noqa: E402
-from mbs_pendulum.ident.problem import prepare_runs  # noqa: E402
-from mbs_pendulum.residuals import noise_floor  # noqa: E402
-from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig  # noqa: E402
+from mbs_pendulum.config import load_config
+from mbs_pendulum.data import read_experiments
+from mbs_pendulum.ident.fitting import build_structure, fit_structure, initial_fcr
+from mbs_pendulum.ident.parameters import values_from_lumped
+from mbs_pendulum.ident.problem import prepare_runs
+from mbs_pendulum.residuals import noise_floor
+from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,8 +26,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 
-from analytic import ChainModel, gravity_torque, integrate, mass_matrix, resistance_torque, velocity_matrix  # noqa: E402
-from mbs_pendulum.config import load_config  # noqa: E402
+from analytic import ChainModel, gravity_torque, integrate, mass_matrix, resistance_torque, velocity_matrix
+from mbs_pendulum.config import load_config
 
 LADDER = [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]
 

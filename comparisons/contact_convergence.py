@@ -28,10 +28,10 @@ from pathlib import Path
 import numpy as np
 
 
-from analytic import ChainModel, JointResistance, LumpedChain, NoForcing, physical_from_lumped  # noqa: E402
-from analytic.events import integrate_events  # noqa: E402
-from analytic.limiters import angle_stop, point_line  # noqa: E402
-from mbs_pendulum.exudyn_contact import ExudynContactChain, post_impact_ratio  # noqa: E402
+from analytic import ChainModel, JointResistance, LumpedChain, NoForcing, physical_from_lumped
+from analytic.events import integrate_events
+from analytic.limiters import angle_stop, point_line
+from mbs_pendulum.exudyn_contact import ExudynContactChain, post_impact_ratio
 
 OUT = Path(__file__).resolve().parent / "output"
 

@@ -19,15 +19,14 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 
-from analytic import physical_from_lumped  # noqa: E402
-from mbs_pendulum.cli import _parse_set  # noqa: E402
-from mbs_pendulum.config import load_config  # noqa: E402
-from mbs_pendulum.agreement import crosscheck  # noqa: E402
-from mbs_pendulum.pinocchio_model import closed_form_errors  # noqa: E402
+from analytic import physical_from_lumped
+from mbs_pendulum.config import load_config, parse_set
+from mbs_pendulum.agreement import crosscheck
+from mbs_pendulum.pinocchio_model import closed_form_errors
 
 OUT = Path(__file__).resolve().parent / "output"
 
@@ -38,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
-    cfg = load_config(args.config, _parse_set(args.set))
+    cfg = load_config(args.config, parse_set(args.set))
     out = Path(args.out) if args.out else OUT / f"crosscheck_{cfg.name}"
     out.mkdir(parents=True, exist_ok=True)
 

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 
-from analytic.events import integrate_events  # noqa: E402
-from analytic.limiters import point_position  # noqa: E402
-from mbs_pendulum.limiter_spec import load_limited_config  # noqa: E402
+from analytic.events import integrate_events
+from analytic.limiters import point_position
+from mbs_pendulum.config import load_config
 
 OUT = Path(__file__).resolve().parent / "output"
 
@@ -46,7 +46,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--no-plot", action="store_true")
     a = ap.parse_args(argv)
-    cfg, contacts, _ = load_limited_config(a.config)
+    cfg = load_config(a.config)
+    contacts = cfg.limiters
     ell = cfg.physical.length_m
     slot_c = [c for c in contacts if c.kind == "slot"]
     clearance = float(abs(slot_c[0].b + slot_c[1].b) / 2) if len(slot_c) >= 2 else float("nan")

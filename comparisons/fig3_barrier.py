@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 
 
-from analytic.events import integrate_events  # noqa: E402
-from analytic.limiters import point_position  # noqa: E402
-from mbs_pendulum.limiter_spec import load_limited_config  # noqa: E402
+from analytic.events import integrate_events
+from analytic.limiters import point_position
+from mbs_pendulum.config import load_config
 
 OUT = Path(__file__).resolve().parent / "output"
 PRESETS = ("fig3_periodic", "fig3_quasiperiodic", "fig3_chaotic")
@@ -53,7 +53,8 @@ def classify(model, contacts, x0, period_s: float, n_periods: int) -> dict:
 
 
 def attractor(name: str, plot_ax=None) -> dict:
-    cfg, contacts, _ = load_limited_config(name)
+    cfg = load_config(name)
+    contacts = cfg.limiters
     f = cfg.model.forcing
     T = 2 * np.pi / f.omega_rad_s
     t0 = time.perf_counter()
@@ -84,7 +85,7 @@ def attractor(name: str, plot_ax=None) -> dict:
 
 
 def scan(barrier_y: float, amplitudes: list[float], freqs: list[float]) -> list[dict]:
-    cfg, _, _ = load_limited_config("fig3_periodic")
+    cfg = load_config("fig3_periodic")
     from analytic import ChainModel, SineForcing
     from analytic.limiters import point_line
 

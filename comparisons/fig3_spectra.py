@@ -32,8 +32,8 @@ from pathlib import Path
 import numpy as np
 
 
-from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum  # noqa: E402
-from mbs_pendulum.limiter_spec import load_limited_config  # noqa: E402
+from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum
+from mbs_pendulum.config import load_config
 
 OUT = Path(__file__).resolve().parent / "output"
 PRESETS = {"fig3_periodic": "periodic", "fig3_quasiperiodic": "quasi-periodic", "fig3_chaotic": "chaotic",
@@ -75,7 +75,8 @@ def main(argv=None) -> int:
     fig, axes = plt.subplots(1, len(PRESETS), figsize=(5 * len(PRESETS), 4))
     rows = []
     for ax, (name, expected) in zip(axes, PRESETS.items()):
-        cfg, contacts, _ = load_limited_config(name)
+        cfg = load_config(name)
+        contacts = cfg.limiters
         t = time.perf_counter()
         r = lyapunov_spectrum(cfg.model, cfg.x0, periods=a.periods, transient_periods=a.transient,
                               contacts=contacts, rtol=cfg.rtol, atol=cfg.atol)

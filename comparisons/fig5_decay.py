@@ -17,13 +17,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 
-from analytic import ChainModel, RecordedForcing, integrate  # noqa: E402
-from mbs_pendulum.config import load_config  # noqa: E402
-from mbs_pendulum.data import read_experiments  # noqa: E402
+from analytic import ChainModel, RecordedForcing, integrate
+from mbs_pendulum.config import load_config
+from mbs_pendulum.data import read_experiments
 
 OUT = Path(__file__).resolve().parent / "output"
 

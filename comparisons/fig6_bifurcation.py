@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 
-from mbs_pendulum.analysis.bifurcation import BIFURCATIONS, hysteresis, plot_diagram, sweep  # noqa: E402
+from mbs_pendulum.analysis.bifurcation import BIFURCATIONS, hysteresis, plot_diagram, sweep
 
 
 def main(argv=None) -> int:

@@ -30,16 +30,15 @@ from pathlib import Path
 import numpy as np
 
 
-from analytic.events import integrate_events  # noqa: E402
-from analytic.integrate import integrate  # noqa: E402
-from mbs_pendulum.analysis.benettin import basis_with_first  # noqa: E402
-from mbs_pendulum.analysis.bouncing_ball import BouncingBall  # noqa: E402
-from mbs_pendulum.analysis.hybrid import hybrid_monodromy  # noqa: E402
-from mbs_pendulum.analysis.lyapunov import (  # noqa: E402
+from analytic.events import integrate_events
+from analytic.integrate import integrate
+from mbs_pendulum.analysis.benettin import basis_with_first
+from mbs_pendulum.analysis.bouncing_ball import BouncingBall
+from mbs_pendulum.analysis.hybrid import hybrid_monodromy
+from mbs_pendulum.analysis.lyapunov import (
     finite_difference_largest, lyapunov_spectrum, two_trajectory_largest)
-from mbs_pendulum.analysis.poincare import off_contact_start  # noqa: E402
-from mbs_pendulum.config import load_config  # noqa: E402
-from mbs_pendulum.limiter_spec import load_limited_config  # noqa: E402
+from mbs_pendulum.analysis.poincare import off_contact_start
+from mbs_pendulum.config import load_config
 
 OUT = Path(__file__).resolve().parent / "output"
 
@@ -60,7 +59,8 @@ def smooth_checks(periods: int) -> dict:
 
 
 def impact_sum_rule(periods: int) -> dict:
-    cfg, contacts, _ = load_limited_config("c1_stop")
+    cfg = load_config("c1_stop")
+    contacts = cfg.limiters
     r = lyapunov_spectrum(cfg.model, cfg.x0, periods=periods, transient_periods=20, contacts=contacts)
     span = periods * r.period_s
     e = contacts[0].restitution
@@ -89,7 +89,8 @@ def bouncing_ball(impacts: int) -> list[dict]:
 def monodromy_checks() -> list[dict]:
     rows = []
     for name in ("fig3_periodic", "c1_stop"):
-        cfg, contacts, _ = load_limited_config(name)
+        cfg = load_config(name)
+        contacts = cfg.limiters
         T = cfg.model.forcing.period_s
         t0, x = off_contact_start(cfg.model, contacts, cfg.x0, 60)
         _, M = hybrid_monodromy(cfg.model, contacts, x, t0, 1, h_max=0.0005)
@@ -113,7 +114,8 @@ def along_trajectory(periods: int) -> list[dict]:
     v0 = np.ones(6) / math.sqrt(6)
     basis = basis_with_first(v0, 7)
     for name in ("c1_stop", "fig3_chaotic", "fig3_periodic"):
-        cfg, contacts, _ = load_limited_config(name)
+        cfg = load_config(name)
+        contacts = cfg.limiters
         t0, x = off_contact_start(cfg.model, contacts, cfg.x0, 50)
         fd = finite_difference_largest(cfg.model, x, periods, 0, v0, t0=t0, contacts=contacts)
         var = lyapunov_spectrum(cfg.model, x, periods=periods, t0=t0, contacts=contacts, basis=basis,

@@ -20,11 +20,11 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 
-from mbs_pendulum.config import build_config, load_config  # noqa: E402
-from mbs_pendulum.data import read_experiments  # noqa: E402
-from mbs_pendulum.ident.identify import build_structure, fit_structure  # noqa: E402
-from mbs_pendulum.ident.problem import prepare_runs  # noqa: E402
-from mbs_pendulum.published import published_config  # noqa: E402
+from mbs_pendulum.config import build_config, load_config
+from mbs_pendulum.data import read_experiments
+from mbs_pendulum.ident.fitting import build_structure, fit_structure
+from mbs_pendulum.ident.problem import prepare_runs
+from mbs_pendulum.published import published_config
 
 OUT = REPO / "comparisons" / "output" / "multiarm"
 

@@ -21,10 +21,10 @@ import sys
 from pathlib import Path
 
 
-from mbs_pendulum.config import PAPER_DAMPING, PAPER_INERTIA, PAPER_MOMENT, PAPER_TORQUE, load_config  # noqa: E402
-from mbs_pendulum.data import read_experiments  # noqa: E402
-from mbs_pendulum.ident.identify import identify  # noqa: E402
-from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig  # noqa: E402
+from mbs_pendulum.config import PAPER_DAMPING, PAPER_INERTIA, PAPER_MOMENT, PAPER_TORQUE, load_config
+from mbs_pendulum.data import read_experiments
+from mbs_pendulum.ident.identify import identify
+from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig
 
 OUT = Path(__file__).resolve().parent / "output" / "table1"
 STRUCTURES = {

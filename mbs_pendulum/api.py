@@ -19,7 +19,7 @@ if TYPE_CHECKING:  # the heavy modules load on first use (``import mbs_pendulum`
     from .agreement import CrossCheck
     from .data import ExperimentSet
     from .ident.closeloop import CloseLoopResult, CloseLoopSettings
-    from .ident.identify import IdentificationResult
+    from .ident.fitting import IdentificationResult
     from .simulation import RunResult
 
 EXAMPLES = ("example-rig",)

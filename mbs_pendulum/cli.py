@@ -10,29 +10,17 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 from .errors import MbsPendulumError
 
 
-def _parse_set(items: Sequence[str]) -> dict[str, Any]:
-    import yaml
-
-    out: dict[str, Any] = {}
-    for item in items:
-        if "=" not in item:
-            raise MbsPendulumError(f"--set: '{item}' is not of the form path.to.field=value")
-        k, v = item.split("=", 1)
-        out[k.strip()] = yaml.safe_load(v)
-    return out
-
-
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from .config import load_config
+    from .config import load_config, parse_set
     from .plots import plot_angles, plot_phase
     from .simulation import simulate, write_run
 
-    cfg = load_config(args.config, _parse_set(args.set))
+    cfg = load_config(args.config, parse_set(args.set))
     result = simulate(cfg, args.backend)
     out = Path(args.out)
     csv = write_run(result, cfg, out)
@@ -55,10 +43,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_crosscheck(args: argparse.Namespace) -> int:
-    from .config import load_config
     from .agreement import crosscheck
+    from .config import load_config, parse_set
 
-    cfg = load_config(args.config, _parse_set(args.set))
+    cfg = load_config(args.config, parse_set(args.set))
     res = crosscheck(cfg, n_states=args.states, seed=args.seed)
     if args.json:
         print(json.dumps(res.to_json(), indent=2))
@@ -79,13 +67,14 @@ def _split_holdout(data, fraction: float):
 
 def cmd_identify(args: argparse.Namespace) -> int:
     from .api import data_folder, identify
+    from .config import parse_set
 
     data, args.data_dir = data_folder(args.data_dir)
     fit_runs, held = _split_holdout(data, args.holdout)
     if args.starts < 1:
         raise MbsPendulumError(f"--starts {args.starts}: give at least 1")
     _check_positive("--horizon", args.horizon)
-    res = identify(data, args.model, args.out, fit_runs, _parse_set(args.set), optimizer=args.optimizer,
+    res = identify(data, args.model, args.out, fit_runs, parse_set(args.set), optimizer=args.optimizer,
                    resume=args.resume, quiet=args.quiet, starts=args.starts, spread=args.spread, seed=args.seed,
                    workers=args.workers, scheduler=args.scheduler, horizon_s=args.horizon,
                    drive_timing=args.drive_timing)
@@ -105,6 +94,7 @@ def _check_positive(option: str, value: float | None) -> None:
 
 def cmd_close_loop(args: argparse.Namespace) -> int:
     from .api import close_loop, data_folder
+    from .config import parse_set
     from .ident.closeloop import CloseLoopSettings
 
     data, args.data_dir = data_folder(args.data_dir)
@@ -114,7 +104,7 @@ def cmd_close_loop(args: argparse.Namespace) -> int:
         raise MbsPendulumError(f"--validation {args.validation}: give a fraction in [0, 1)")
     settings = CloseLoopSettings(max_effects=args.max_effects, horizon_s=args.horizon, drive_timing=args.drive_timing,
                                  validation_fraction=args.validation)
-    res = close_loop(data, args.model, args.out, settings, fit_runs, _parse_set(args.set), args.quiet)
+    res = close_loop(data, args.model, args.out, settings, fit_runs, parse_set(args.set), args.quiet)
     print(f"close-loop: verdict {res.verdict}; effects {[t.label() for t in res.accepted] or 'none'}; "
           f"F_cr {res.base.fcr:.3e} -> {res.final.fcr:.3e} rad^2 (floor {res.noise_floor:.3e}); "
           f"wrote {args.out}/report.md")
@@ -137,10 +127,10 @@ def cmd_predict(args: argparse.Namespace) -> int:
 
 
 def cmd_virtual_rig(args: argparse.Namespace) -> int:
-    from .config import load_config
+    from .config import load_config, parse_set
     from .virtual_rig import RigDesign, write_virtual_rig
 
-    cfg = load_config(args.config, _parse_set(args.set))
+    cfg = load_config(args.config, parse_set(args.set))
     freqs = tuple(float(f) for f in args.frequencies.split(",")) if args.frequencies else RigDesign().periodic_hz
     d = RigDesign(periodic_hz=freqs, record_s=args.record_s, transient_s=args.transient_s,
                   sample_rate_hz=args.sample_rate_hz, noise_rad=args.noise_rad, seed=args.seed,

@@ -116,7 +116,7 @@ def test_backward_step_removes_a_term_the_next_one_made_redundant(tmp_path: Path
     data, a sensor offset on link 1 accepted first is removed once the asymmetry is in (it
     tilts the same equilibrium); when the data do hold an offset, it stays."""
     from mbs_pendulum.ident.closeloop import drop_redundant
-    from mbs_pendulum.ident.identify import build_structure, fit_structure
+    from mbs_pendulum.ident.fitting import build_structure, fit_structure
     from mbs_pendulum.ident.parameters import EffectTerm
     from mbs_pendulum.ident.problem import estimate_noise_floor, prepare_runs
 

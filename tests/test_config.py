@@ -203,3 +203,14 @@ def test_derived_m3_needs_n12():
     with pytest.raises(ConfigError) as ei:
         load_config("c1", {"chain.lumped.N": {"12": 0.0, "13": 199.92, "23": 257.15}})
     assert ei.value.field == "chain.lumped.M" and "N12 = 0" in str(ei.value)
+
+
+def test_a_folder_named_like_a_preset_does_not_hide_it(tmp_path, monkeypatch):
+    """A preset name is the preset unless a *file* of that name exists."""
+    from mbs_pendulum.config import load_config
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "c1").mkdir()  # e.g. the output folder of `simulate c1 --out c1`
+    assert load_config("c1").name == "C1"
+    (tmp_path / "mine").write_text("name: mine\nchain:\n  lumped:\n    B: [0.01]\n    M: [0.5]\n")
+    assert load_config("mine").name == "mine"

@@ -13,7 +13,8 @@ from mbs_pendulum.cli import main
 from mbs_pendulum.config import load_config
 from mbs_pendulum.data import read_experiments, write_manifest, write_run_csv
 from mbs_pendulum.errors import ConfigError
-from mbs_pendulum.ident.identify import build_structure, fit_structure, identify
+from mbs_pendulum.ident.fitting import build_structure, fit_structure
+from mbs_pendulum.ident.identify import identify
 from mbs_pendulum.ident.parameters import values_from_lumped
 from mbs_pendulum.ident.problem import prepare_runs
 from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig
@@ -55,7 +56,7 @@ def test_paper_simplex_improves(rig_data: Path) -> None:
     s, _ = build_structure(cfg, data)
     runs = prepare_runs(data, 40.0, drive_timing="zoh")
     res = fit_structure(s, runs, "paper_simplex", max_evaluations=60, uncertainty=False)
-    from mbs_pendulum.ident.identify import initial_fcr
+    from mbs_pendulum.ident.fitting import initial_fcr
 
     assert res.fcr < 0.5 * initial_fcr(s, runs)
     assert res.fit.evaluations >= 60

@@ -8,7 +8,7 @@ import pytest
 from analytic import physical_from_lumped
 from analytic.limiters import LimiterError, angle_stop, point_line, point_position, slot
 from mbs_pendulum.errors import ConfigError
-from mbs_pendulum.limiter_spec import build_limiters, load_limited_config, parse_limiters
+from mbs_pendulum.config import build_limiters, load_config, parse_limiters, resolve
 from tests.conftest import c1_lumped
 
 ELL = np.array([0.17, 0.22, 0.24])
@@ -99,7 +99,8 @@ def test_spec_errors_name_the_field() -> None:
 @pytest.mark.parametrize("name", ["piston", "fig3_periodic", "fig3_quasiperiodic", "fig3_chaotic",
                                   "fig3_quasiperiodic_impacts", "c1_stop"])
 def test_presets_load_with_their_limiters(name: str) -> None:
-    cfg, contacts, cm = load_limited_config(name)
+    cfg = load_config(name)
+    contacts, cm = cfg.limiters, cfg.contact_model
     assert contacts and cm.stiffness > 0
     assert all(c.gap(cfg.x0[:cfg.n_links]) >= 0 for c in contacts)
 
@@ -114,7 +115,7 @@ def _wired() -> bool:
 def test_build_config_reads_limiters() -> None:
     from mbs_pendulum.config import build_config, load_yaml
 
-    doc, source, base = load_yaml(str(load_limited_config.__globals__["preset_or_path"]("piston")))
+    doc, source, base = load_yaml(str(resolve("piston")))
     cfg = build_config(doc, source, base)
     assert [c.name for c in cfg.limiters] == ["crown:lo", "crown:hi", "skirt:lo", "skirt:hi"]
     doc["limiters"][0]["restitution"] = 2.0

@@ -15,7 +15,7 @@ from mbs_pendulum.analysis.hybrid import hybrid_monodromy
 from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum
 from mbs_pendulum.analysis.poincare import off_contact_start
 from mbs_pendulum.analysis.saltation import event_saltation
-from mbs_pendulum.limiter_spec import load_limited_config
+from mbs_pendulum.config import load_config
 from tests.conftest import c1_model
 
 
@@ -74,7 +74,8 @@ def test_saltation_determinant_is_e_squared():
 
 def test_plastic_impacts_and_contact_onsets_lose_one_and_two_directions():
     for name, loss in (("fig3_quasiperiodic_impacts", 1), ("fig3_periodic", 2)):
-        cfg, contacts, _ = load_limited_config(name)
+        cfg = load_config(name)
+        contacts = cfg.limiters
         T = cfg.model.forcing.period_s
         recs = []
         integrate_events(cfg.model, contacts, cfg.x0, np.array([0.0, 70 * T]), record=recs)
@@ -113,7 +114,8 @@ def test_monodromy_through_impacts_matches_finite_differences(case):
         cfg = _C()
         cfg.model, cfg.x0 = model, np.zeros(6)
     else:
-        cfg, contacts, _ = load_limited_config(case)
+        cfg = load_config(case)
+        contacts = cfg.limiters
         model = cfg.model
     t0, x = _free_state_on_attractor(cfg, contacts)
     T = model.forcing.period_s
@@ -134,7 +136,8 @@ def test_fig3_spectra_signatures():
     out = {}
     for name, periods in (("fig3_periodic", 30), ("fig3_chaotic", 100), ("fig3_quasiperiodic", 200),
                           ("fig3_quasiperiodic_impacts", 200)):
-        cfg, contacts, _ = load_limited_config(name)
+        cfg = load_config(name)
+        contacts = cfg.limiters
         r = lyapunov_spectrum(cfg.model, cfg.x0, periods=periods, transient_periods=50, contacts=contacts)
         assert r.exponents.size == 7
         out[name] = r.exponents
@@ -151,7 +154,8 @@ def test_fig3_spectra_signatures():
 def test_periodic_orbit_lyapunov_sum_matches_floquet():
     """On the period-1 sliding orbit the finite exponents sum to the sum of log|mu| / T of
     the non-zero Floquet multipliers of the monodromy through the impacts."""
-    cfg, contacts, _ = load_limited_config("fig3_periodic")
+    cfg = load_config("fig3_periodic")
+    contacts = cfg.limiters
     T = cfg.model.forcing.period_s
     t0, x = _free_state_on_attractor(cfg, contacts)
     _, M = hybrid_monodromy(cfg.model, contacts, x, t0, 1, h_max=0.002)
@@ -170,7 +174,8 @@ def test_phase_column_through_impacts_and_switches():
     from analytic.forcing import SquareWave
     from mbs_pendulum.analysis.hybrid import propagate
 
-    cfg, contacts, _ = load_limited_config("c1_stop")
+    cfg = load_config("c1_stop")
+    contacts = cfg.limiters
     model = cfg.model
     T = model.forcing.period_s
     t0, x = _free_state_on_attractor(cfg, contacts, 30)
@@ -209,7 +214,7 @@ def test_window_starting_on_a_sliding_contact():
     from analytic import ChainModel, SineForcing
     from analytic.limiters import point_line
 
-    cfg, _, _ = load_limited_config("fig3_periodic")
+    cfg = load_config("fig3_periodic")
     bar = point_line(cfg.physical.length_m, 3, 0.2, [0, 1], -0.57, 0.0, "barrier")
     model = ChainModel(cfg.model.lumped, cfg.model.resistance, SineForcing(1.5, 2 * np.pi * 0.5))
     T = model.forcing.period_s
@@ -235,7 +240,8 @@ def test_largest_exponent_against_finite_differences_along_the_trajectory(name):
 
     from mbs_pendulum.analysis.lyapunov import finite_difference_largest
 
-    cfg, contacts, _ = load_limited_config(name)
+    cfg = load_config(name)
+    contacts = cfg.limiters
     t0, x = off_contact_start(cfg.model, contacts, cfg.x0, 50)
     v0 = np.ones(6) / math.sqrt(6)
     basis = basis_with_first(v0, 7)
@@ -285,8 +291,9 @@ def test_square_wave_switches_while_sliding():
     from mbs_pendulum.analysis.lyapunov import finite_difference_largest
     from mbs_pendulum.analysis.saltation import constraint_projector
 
-    cfg, contacts, _ = load_limited_config("fig3_periodic", {"forcing": {"type": "square", "amplitude_nm": 1.2,
+    cfg = load_config("fig3_periodic", {"forcing": {"type": "square", "amplitude_nm": 1.2,
                                                                           "frequency_hz": 0.3}})
+    contacts = cfg.limiters
     T = cfg.model.forcing.period_s
     t0 = 40.1 * T
     tr, log = integrate_events(cfg.model, contacts, cfg.x0, np.array([0.0, t0, t0 + 10 * T]))
@@ -310,8 +317,9 @@ def test_phase_column_while_sliding_through_switches():
     from analytic.forcing import SquareWave
     from mbs_pendulum.analysis.hybrid import propagate
 
-    cfg, contacts, _ = load_limited_config("fig3_periodic", {"forcing": {"type": "square", "amplitude_nm": 1.2,
+    cfg = load_config("fig3_periodic", {"forcing": {"type": "square", "amplitude_nm": 1.2,
                                                                           "frequency_hz": 0.3}})
+    contacts = cfg.limiters
     model = cfg.model
     T = model.forcing.period_s
     t0 = 40.1 * T
@@ -340,7 +348,8 @@ def test_phase_column_through_plastic_impacts_and_sliding(name):
     from analytic.forcing import SineForcing
     from mbs_pendulum.analysis.hybrid import propagate
 
-    cfg, contacts, _ = load_limited_config(name)
+    cfg = load_config(name)
+    contacts = cfg.limiters
     model = cfg.model
     T = model.forcing.period_s
     t0, x = off_contact_start(model, contacts, cfg.x0, 30)

@@ -15,7 +15,7 @@ from analytic import integrate
 from mbs_pendulum.config import build_config
 from mbs_pendulum.data import read_experiments, write_manifest, write_run_csv
 from mbs_pendulum.ident.closeloop import estimate_noise_floor
-from mbs_pendulum.ident.identify import build_structure, fit_structure
+from mbs_pendulum.ident.fitting import build_structure, fit_structure
 from mbs_pendulum.ident.problem import prepare_runs, segment_run
 from mbs_pendulum.ident.shooting import describe_horizons, horizon_grows, plan_stages
 

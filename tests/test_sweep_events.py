@@ -12,7 +12,7 @@ from mbs_pendulum.analysis.bifurcation import BIFURCATIONS, sweep
 from mbs_pendulum.analysis.poincare import find_periodic_orbit
 from mbs_pendulum.analysis.sweep_events import attractor_period, detect_along_branch
 from mbs_pendulum.config import load_yaml
-from mbs_pendulum.limiter_spec import load_limited_config, preset_or_path
+from mbs_pendulum.config import load_config, resolve
 from tests.test_lyapunov_impacts import _free_state_on_attractor
 
 B, MG = 0.05, 0.5
@@ -46,7 +46,7 @@ def test_period_doubling_cascade_of_the_driven_pendulum(tmp_path):
 
 
 def test_grazing_where_impacts_begin(tmp_path):
-    doc, _, _ = load_yaml(preset_or_path("c1"))
+    doc, _, _ = load_yaml(resolve("c1"))
     doc["forcing"]["frequency_hz"] = 0.5
     doc["limiters"] = [{"type": "angle_stop", "name": "stop", "link": 1, "side": "max", "angle_rad": 0.2,
                         "restitution": 0.8}]
@@ -80,7 +80,8 @@ def test_attractor_period():
 def test_shooting_through_sliding_finds_the_fig3_periodic_orbit():
     """Newton on the stroboscopic map with the monodromy through impacts and sliding: fast
     convergence from a perturbed start; two zero multipliers (the -inf pair)."""
-    cfg, contacts, _ = load_limited_config("fig3_periodic")
+    cfg = load_config("fig3_periodic")
+    contacts = cfg.limiters
     t0, x = _free_state_on_attractor(cfg, contacts, 20)
     orbit = find_periodic_orbit(cfg.model, x + 1e-4, 1, t0, contacts=contacts)
     assert orbit.converged and orbit.iterations <= 5 and orbit.stable

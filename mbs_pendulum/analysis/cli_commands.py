@@ -19,21 +19,15 @@ import numpy as np
 from mbs_pendulum.errors import MbsPendulumError
 
 
-def _parse_set(items):
-    from mbs_pendulum.cli import _parse_set as ps
-
-    return ps(items)
-
-
 def cmd_lyapunov(args: argparse.Namespace) -> int:
     from mbs_pendulum.api import lyapunov_spectrum
-    from mbs_pendulum.config import load_config
+    from mbs_pendulum.config import load_config, parse_set
 
     from .lyapunov import plot_running
 
     from analytic.integrate import IntegrationError
 
-    cfg = load_config(args.config, _parse_set(args.set))
+    cfg = load_config(args.config, parse_set(args.set))
     t = time.perf_counter()
     every = max(1, args.periods // 10)
 
@@ -100,11 +94,11 @@ def add_lyapunov_parser(sub) -> argparse.ArgumentParser:
 def cmd_floquet(args: argparse.Namespace) -> int:
     """The periodic orbit the config settles on: shooting + Floquet multipliers."""
     from analytic.integrate import IntegrationError
-    from mbs_pendulum.config import load_config
+    from mbs_pendulum.config import load_config, parse_set
 
     from .floquet import floquet
 
-    cfg = load_config(args.config, _parse_set(args.set))
+    cfg = load_config(args.config, parse_set(args.set))
     t = time.perf_counter()
     try:
         orbit = floquet(cfg, args.period, args.transient, args.max_period, args.tol)
@@ -144,6 +138,8 @@ def add_floquet_parser(sub) -> argparse.ArgumentParser:
 
 
 def cmd_bifurcation(args: argparse.Namespace) -> int:
+    from mbs_pendulum.config import parse_set
+
     from .bifurcation import hysteresis, plot_diagram, sweep
 
     a, b = args.range
@@ -151,7 +147,7 @@ def cmd_bifurcation(args: argparse.Namespace) -> int:
     try:
         res = sweep(args.config, args.param, a, b, args.steps, args.out, both_directions=args.both_directions,
                     workers=args.workers, scheduler=args.scheduler, transient_periods=args.transient,
-                    samples=args.samples, overrides=_parse_set(args.set), floquet=args.floquet)
+                    samples=args.samples, overrides=parse_set(args.set), floquet=args.floquet)
     except (ValueError, NotImplementedError, RuntimeError) as exc:
         raise MbsPendulumError(str(exc)) from None
     wall = time.perf_counter() - t

@@ -46,7 +46,7 @@ def start_points(problem: IdentificationProblem, n_starts: int, spread: float = 
 def fit_start(structure, runs: list[RunData], optimizer: str, max_iterations: int, estimate_ic: bool,
               z0: np.ndarray, k: int, checkpoint: str, resume: bool) -> dict:
     """One start (a job): fit without uncertainty; a JSON-able record."""
-    from .identify import fit_structure
+    from .fitting import fit_structure
 
     res = fit_structure(structure, runs, optimizer, max_iterations, estimate_ic, Path(checkpoint), resume,
                         None, z0=np.asarray(z0, float), uncertainty=False)

@@ -18,7 +18,7 @@ from .model_yaml import model_document, write_model_yaml  # noqa: E402
 from .uncertainty import strongest_correlations  # noqa: E402
 
 if TYPE_CHECKING:
-    from .identify import IdentificationResult
+    from .fitting import IdentificationResult
 
 
 def parameter_table(res: "IdentificationResult") -> list[dict]:

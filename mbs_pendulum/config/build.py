@@ -1,0 +1,242 @@
+"""Build a validated document into the SI model: ``ChainConfig`` (chain, resistance,
+forcing, effects, initial state, time grid, limiters' contacts).
+
+Paper units (``units: paper``) are converted here:
+
+    inertia B, N   kg cm^2 -> kg m^2   (x 1e-4)
+    moment  M      N cm    -> N m      (x 1e-2)
+    dry torque T   N mm    -> N m      (x 1e-3)
+    damping c      N mm s  -> N m s    (x 1e-3)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from analytic import (
+    ChainModel,
+    JointResistance,
+    LumpedChain,
+    NoForcing,
+    PhysicalChain,
+    RealisabilityError,
+    RecordedForcing,
+    SineForcing,
+    SquareWave,
+    check_realisable,
+    lumped_from_physical,
+    physical_from_lumped,
+)
+from analytic.dynamics import Effects
+from analytic.forcing import Forcing
+
+from ..errors import ConfigError, DataError
+from .limiters import build_limiters
+from .messages import _from_validation
+from .schema import (PAPER_DAMPING, PAPER_INERTIA, PAPER_MOMENT, PAPER_TORQUE, ConfigSpec, ContactModelSpec, EffectsSpec,
+                     LumpedSpec, RecordedSpec, ResistanceSpec, SineSpec, SquareSpec)
+
+
+@dataclass
+class ChainConfig:
+    """A validated configuration in SI: the model, its initial state and the time grid."""
+
+    name: str
+    model: ChainModel
+    physical: PhysicalChain | None
+    x0: np.ndarray
+    t_eval: np.ndarray
+    backend: str
+    rtol: float
+    atol: float
+    spec: ConfigSpec
+    source: str | None = None
+    sensor_offset_rad: np.ndarray | None = None
+    #: analytic.limiters.Contact objects of the `limiters:` list (empty: no limiters)
+    limiters: list = field(default_factory=list)
+
+    @property
+    def n_links(self) -> int:
+        return self.model.n_links
+
+    @property
+    def contact_model(self) -> "ContactModelSpec":
+        """The ``contact_model`` block: the Exudyn penalty contact of the limiters."""
+        return self.spec.contact_model
+
+
+def _vector(values: float | list[float], n: int, field: str, source: str | None) -> np.ndarray:
+    if isinstance(values, list):
+        if len(values) != n:
+            raise ConfigError(field, f"expected {n} entries (one per joint), got {len(values)}", source)
+        return np.array(values, dtype=float)
+    return np.full(n, float(values))
+
+
+def _lumped(spec: LumpedSpec, g: float, source: str | None) -> LumpedChain:
+    n = len(spec.B)
+    f_in = PAPER_INERTIA if spec.units == "paper" else 1.0
+    f_m = PAPER_MOMENT if spec.units == "paper" else 1.0
+    needed = {f"{i}{j}" for i in range(1, n + 1) for j in range(i + 1, n + 1)}
+    given = {str(k).replace(",", ""): v for k, v in spec.N.items()}
+    for k in sorted(given):
+        if k not in needed:
+            raise ConfigError(f"chain.lumped.N.{k}", f"no such pair for a {n}-link chain", source)
+    for k in sorted(needed):
+        if k not in given:
+            raise ConfigError(f"chain.lumped.N.{k}", "missing required field", source)
+    if len(spec.M) not in (n, n - 1) or (len(spec.M) == n - 1 and n < 3):
+        raise ConfigError("chain.lumped.M", f"expected {n} entries (or {n - 1} for n >= 3, M_n derived)", source)
+    N = {(int(k[0]), int(k[1])): f_in * v for k, v in given.items()}
+    try:
+        L = LumpedChain.from_paper_set(np.array(spec.B) * f_in, N, np.array(spec.M) * f_m, gravity_mps2=g)
+    except ValueError as exc:
+        raise ConfigError("chain.lumped.M", str(exc), source) from None
+    try:
+        check_realisable(L)
+    except RealisabilityError as exc:
+        raise ConfigError("chain.lumped", f"no physical chain realises this set: {exc}", source) from None
+    return L
+
+
+def _resistance(spec: ResistanceSpec, n: int, source: str | None) -> JointResistance:
+    f_t = PAPER_TORQUE if spec.units == "paper" else 1.0
+    f_c = PAPER_DAMPING if spec.units == "paper" else 1.0
+    T = np.zeros(n) if spec.dry_torque is None else _vector(spec.dry_torque, n, "resistance.dry_torque", source)
+    eps = _vector(spec.eps_s, n, "resistance.eps_s", source)
+    if spec.convention == "paper":
+        if isinstance(spec.viscous, list):
+            raise ConfigError("resistance.viscous", "convention 'paper' takes one c (joint 1 gets 2c); "
+                              "use convention: per_joint for a list", source)
+        c = np.full(n, float(spec.viscous))
+        c[0] *= 2.0
+    else:
+        c = _vector(spec.viscous, n, "resistance.viscous", source)
+    return JointResistance(T * f_t, eps, c * f_c)
+
+
+def _forcing(spec: Any, n_links: int, source: str | None, base: Path) -> Forcing:
+    if isinstance(spec, SquareSpec):
+        return SquareWave(spec.amplitude_nm, spec.omega, spec.phase_rad, spec.duty, spec.asymmetry_nm)
+    if isinstance(spec, SineSpec):
+        return SineForcing(spec.amplitude_nm, spec.omega, spec.phase_rad)
+    if isinstance(spec, RecordedSpec):
+        from ..data import read_run_csv
+
+        path = Path(spec.file)
+        if not path.is_absolute():
+            path = base / path
+        try:
+            cols = read_run_csv(path, require_u=True)
+        except DataError as exc:
+            raise ConfigError("forcing.file", str(exc), source) from None
+        return RecordedForcing(cols["t"], cols["u"], spec.amplitude_nm, spec.asymmetry_nm)
+    return NoForcing()
+
+
+def _effects(spec: EffectsSpec, lumped: LumpedChain, physical: PhysicalChain | None,
+             source: str | None) -> tuple[Effects, PhysicalChain | None, np.ndarray | None]:
+    """Effects for the kernels, the physical chain if load friction needed one, sensor offsets."""
+    n = lumped.n_links
+    kw: dict[str, Any] = {"gravity_mps2": lumped.gravity_mps2}
+    if spec.stribeck is not None:
+        kw["stribeck_torque_nm"] = _vector(spec.stribeck.torque_nm, n, "effects.stribeck.torque_nm", source)
+        kw["stribeck_velocity_rad_s"] = _vector(spec.stribeck.velocity_rad_s, n, "effects.stribeck.velocity_rad_s",
+                                                source)
+    if spec.load_dependent_friction is not None:
+        kw["load_friction_m"] = _vector(spec.load_dependent_friction.mu_m, n, "effects.load_dependent_friction.mu_m",
+                                        source)
+        if physical is None:
+            physical = physical_from_lumped(lumped)
+        kw["tail_mass_kg"] = np.cumsum(physical.mass_kg[::-1])[::-1]
+        kw["length_m"] = physical.length_m
+    if spec.air_drag is not None:
+        kw["air_drag_nms2"] = _vector(spec.air_drag.kd_nms2, n, "effects.air_drag.kd_nms2", source)
+    if spec.motor_lag is not None:
+        kw["motor_lag_s"] = float(spec.motor_lag.time_constant_s)
+    if spec.joint_stiffness is not None:
+        kw["joint_stiffness_nm_per_rad"] = _vector(spec.joint_stiffness.k_nm_per_rad, n,
+                                                   "effects.joint_stiffness.k_nm_per_rad", source)
+        kw["joint_rest_angle_rad"] = _vector(spec.joint_stiffness.rest_angle_rad, n,
+                                             "effects.joint_stiffness.rest_angle_rad", source)
+    offset = None
+    if spec.sensor_offset is not None:
+        offset = _vector(spec.sensor_offset.offset_rad, n, "effects.sensor_offset.offset_rad", source)
+    return Effects(n, **kw), physical, offset
+
+
+def build_config(raw: Any, source: str | None = None, base: Path | None = None) -> ChainConfig:
+    """Validate a parsed YAML document and build the SI model."""
+    if not isinstance(raw, dict):
+        raise ConfigError("(top level)", "expected a mapping of fields", source)
+    try:
+        spec = ConfigSpec.model_validate(raw)
+    except ValidationError as exc:
+        raise _from_validation(exc, source) from None
+    base = base or Path.cwd()
+    g = spec.gravity_mps2
+    physical: PhysicalChain | None = None
+    if spec.chain.links is not None:
+        ls = spec.chain.links
+        physical = PhysicalChain(
+            [l.mass_kg for l in ls], [l.com_m for l in ls], [l.inertia_com_kgm2 for l in ls],
+            [l.length_m for l in ls], g,
+        )
+        lumped = lumped_from_physical(physical)
+        try:
+            check_realisable(lumped)
+        except RealisabilityError as exc:
+            raise ConfigError("chain.links", str(exc), source) from None
+    else:
+        lumped = _lumped(spec.chain.lumped, g, source)
+        if spec.chain.lumped.masses_kg is not None:
+            if len(spec.chain.lumped.masses_kg) != lumped.n_links:
+                raise ConfigError("chain.lumped.masses_kg", f"expected {lumped.n_links} entries", source)
+            try:
+                physical = physical_from_lumped(lumped, spec.chain.lumped.last_length_m, spec.chain.lumped.masses_kg)
+            except RealisabilityError as exc:
+                raise ConfigError("chain.lumped.masses_kg", str(exc), source) from None
+    n = lumped.n_links
+    resistance = _resistance(spec.resistance, n, source)
+    forcing = _forcing(spec.forcing, n, source, base)
+    effects, physical, sensor_offset = _effects(spec.effects, lumped, physical, source)
+    init = spec.initial
+    psi = np.zeros(n)
+    if init.psi_rad is not None or init.psi_deg is not None:
+        key = "psi_rad" if init.psi_rad is not None else "psi_deg"
+        vals = np.array(init.psi_rad if init.psi_rad is not None else np.deg2rad(init.psi_deg), dtype=float)
+        if vals.size != n:
+            raise ConfigError(f"initial.{key}", f"expected {n} entries (one per link), got {vals.size}", source)
+        psi = vals
+    omega = np.zeros(n)
+    if init.omega_rad_s is not None:
+        if len(init.omega_rad_s) != n:
+            raise ConfigError("initial.omega_rad_s", f"expected {n} entries, got {len(init.omega_rad_s)}", source)
+        omega = np.array(init.omega_rad_s, dtype=float)
+    sim = spec.simulation
+    samples = (sim.t_end_s - sim.t_start_s) * sim.sample_rate_hz
+    if not np.isfinite(samples) or samples > 5e7:
+        raise ConfigError("simulation.t_end_s", f"{samples:.3g} output samples "
+                          "((t_end_s - t_start_s) x sample_rate_hz) is too many (limit 5e7)", source)
+    if samples < 1.0:
+        raise ConfigError("simulation.sample_rate_hz", f"the span t_end_s - t_start_s = "
+                          f"{sim.t_end_s - sim.t_start_s:.3g} s holds fewer than two output samples", source)
+    contacts: list = []
+    if spec.limiters:
+        if physical is None:
+            last = spec.chain.lumped.last_length_m if spec.chain.lumped is not None else None
+            physical = physical_from_lumped(lumped, last)
+        contacts = build_limiters(spec.limiters, physical, np.concatenate([psi, omega]), source)
+    n_samples = int(round(samples)) + 1
+    t_eval = sim.t_start_s + np.arange(n_samples) / sim.sample_rate_hz
+    t_eval[-1] = min(t_eval[-1], sim.t_end_s)
+    return ChainConfig(
+        name=spec.name, model=ChainModel(lumped, resistance, forcing, effects), physical=physical,
+        x0=np.concatenate([psi, omega]), t_eval=t_eval, backend=sim.backend, rtol=sim.rtol, atol=sim.atol,
+        spec=spec, source=source, sensor_offset_rad=sensor_offset, limiters=contacts,
+    )
