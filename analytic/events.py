@@ -467,6 +467,15 @@ def solve_lcp(A: Array, b: Array) -> Array:
     return x
 
 
+class EventIntegrationError(IntegrationError):
+    """An event-driven integration that failed: ``partial`` (the samples so far) and
+    ``events`` (the ``EventLog`` up to the failure)."""
+
+    def __init__(self, message: str, partial: Trajectory | None = None, events: "EventLog | None" = None) -> None:
+        super().__init__(message, partial)
+        self.events = events
+
+
 @dataclass
 class Event:
     """One entry of the event log (see the module docstring); velocities along +J [unit/s]."""
@@ -686,10 +695,8 @@ def integrate_events(
             nfev += nf
             if status != 0:
                 why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
-                err = IntegrationError(f"integration failed at t = {t:.9g}..{b:.6g} s: {why}")
-                err.partial = Trajectory(t_eval[:i_out].copy(), out[:i_out].copy(), nfev)  # type: ignore
-                err.events = log  # type: ignore[attr-defined]
-                raise err
+                raise EventIntegrationError(f"integration failed at t = {t:.9g}..{b:.6g} s: {why}",
+                                            Trajectory(t_eval[:i_out].copy(), out[:i_out].copy(), nfev), log)
             y = np.array(y_new)
             h = h_next
             if kind == 0:
@@ -868,5 +875,5 @@ def kinetic_energy_jump(model: ChainModel, psi: Array, v_minus: Array, v_plus: A
     return _kinetic(M, v_plus) - _kinetic(M, v_minus)
 
 
-__all__ = ["Event", "EventLog", "EventRecord", "EventSettings", "contact_reactions", "impact_map", "integrate_events",
+__all__ = ["Event", "EventIntegrationError", "EventLog", "EventRecord", "EventSettings", "contact_reactions", "impact_map", "integrate_events",
            "kinetic_energy_jump", "solve_lcp"]

@@ -37,7 +37,15 @@ MAX_FACTOR = 10.0
 
 
 class IntegrationError(RuntimeError):
-    """The integration failed (step size underflow, non-finite state, too many steps)."""
+    """The integration failed (step size underflow, non-finite state, too many steps).
+
+    ``partial`` is the ``Trajectory`` of the samples computed before the failure (None when
+    nothing was), so that no finished work is lost.
+    """
+
+    def __init__(self, message: str, partial: "Trajectory | None" = None) -> None:
+        super().__init__(message)
+        self.partial = partial
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -322,9 +330,8 @@ def integrate(
                                           _A, _B, _C, _E3, _E5, _D, p, i_tau)
     if status != 0:
         why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
-        err = IntegrationError(f"integration failed at t = {cuts[k]:.6g}..{cuts[k + 1]:.6g} s: {why}")
-        err.partial = Trajectory(t_eval[:i_out].copy(), out[:i_out].copy(), nfev)  # type: ignore[attr-defined]
-        raise err
+        raise IntegrationError(f"integration failed at t = {cuts[k]:.6g}..{cuts[k + 1]:.6g} s: {why}",
+                               Trajectory(t_eval[:i_out].copy(), out[:i_out].copy(), nfev))
     if t0 == tf:
         out[0] = x0
     return Trajectory(t_eval, out, nfev)

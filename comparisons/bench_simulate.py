@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-end", type=float, default=20.0)
     args = ap.parse_args(argv)
 
-    from mbs_pendulum.exudyn_model import ExudynChain
+    from mbs_pendulum.engines.exudyn import ExudynChain
 
     cfg = load_config("c1", {"forcing.frequency_hz": args.frequency, "simulation.t_end_s": args.t_end})
     m, x0, te = cfg.model, cfg.x0, cfg.t_eval

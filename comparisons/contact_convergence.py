@@ -1,6 +1,6 @@
 """Exudyn penalty contact -> event-driven reference as the contact stiffness grows.
 
-Two cases, each run with the engine (``mbs_pendulum.exudyn_contact``, linear spring-damper
+Two cases, each run with the engine (``mbs_pendulum.engines.exudyn.contact``, linear spring-damper
 with the damping that gives e) at a ladder of stiffnesses and compared with
 ``analytic.events`` (Newton restitution):
 
@@ -31,7 +31,7 @@ import numpy as np
 from analytic import ChainModel, JointResistance, LumpedChain, NoForcing, physical_from_lumped
 from analytic.events import integrate_events
 from analytic.limiters import angle_stop, point_line
-from mbs_pendulum.exudyn_contact import ExudynContactChain, post_impact_ratio
+from mbs_pendulum.engines.exudyn import ExudynContactChain, post_impact_ratio
 
 OUT = Path(__file__).resolve().parent / "output"
 

@@ -78,8 +78,8 @@ def crosscheck(config: ChainConfig, n_states: int = 1000, seed: int = 0,
     with the closed form at ``n_states`` random states; the Exudyn run over the config's time
     span is compared with the analytic integrator at a tight tolerance.
     """
-    from .exudyn_model import ExudynChain
-    from .pinocchio_model import compare_with_closed_form
+    from .engines.exudyn import ExudynChain
+    from .engines.pinocchio import compare_with_closed_form
 
     physical = config.physical or physical_from_lumped(config.model.lumped)
     seconds: dict[str, float] = {}
@@ -99,7 +99,7 @@ def crosscheck(config: ChainConfig, n_states: int = 1000, seed: int = 0,
     seconds["analytic"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     if contacts:
-        from .exudyn_contact import ExudynContactChain
+        from .engines.exudyn import ExudynContactChain
 
         cm = config.spec.contact_model
         ex = ExudynContactChain(config.model, physical, contacts, stiffness=cm.stiffness,

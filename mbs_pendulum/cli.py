@@ -25,7 +25,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = Path(args.out)
     csv = write_run(result, cfg, out)
     files = [csv]
-    if "events" in result.info:
+    if result.events is not None:
         files.append(csv.with_name(f"{csv.stem}_events.csv"))
     if not args.no_plots:
         files.append(plot_angles(result, out / "angles.png"))
@@ -33,8 +33,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     span = result.t[-1] - result.t[0]
     print(f"{cfg.name}: {cfg.n_links} links, {span:g} s simulated with {result.backend} in "
           f"{result.wall_s:.3f} s ({span / max(result.wall_s, 1e-12):.3g}x real time)")
-    if "events" in result.info:
-        ev = result.info["events"]
+    if result.events is not None:
+        ev = result.events
         print(f"  limiters: {len(cfg.limiters)} contacts, {len(ev.impacts)} impacts, "
               f"{len(ev.of_kind('stick'))} permanent contacts, {len(ev.of_kind('detach'))} detachments")
     for f in files:

@@ -50,11 +50,11 @@ def _mark_contacts(ax, result: RunResult) -> None:
     """Impacts (thin red lines) and permanent contact / penetration (green spans) of a run with limiters."""
     import numpy as np
 
-    ev = result.info.get("events")
+    ev = result.events
     if ev is not None:
         for k, e in enumerate(ev.impacts):
             ax.axvline(e.t, color="tab:red", lw=0.4, alpha=0.5, label="impact" if k == 0 else None)
-    mask = result.info.get("in_contact")
+    mask = result.in_contact
     if mask is not None and mask.size:
         on = np.any(mask, axis=1)
         edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))

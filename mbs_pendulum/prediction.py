@@ -106,7 +106,7 @@ def predict_run(cfg: ChainConfig, run: Run, amplitude_nm: float | None, ic_windo
     try:
         sim[:] = integrate(model, x0, run.t, rtol=cfg.rtol, atol=cfg.atol).psi
     except IntegrationError as exc:
-        part = exc.partial  # type: ignore[attr-defined]
+        part = exc.partial
         sim[: part.t.size] = part.psi
         diverged = float(run.t[part.t.size]) if part.t.size < run.t.size else None
         sim[part.t.size:] = sim[part.t.size - 1] if part.t.size else 0.0

@@ -1,7 +1,8 @@
-"""One simulation interface in front of the interchangeable backends.
+"""One simulation interface in front of the interchangeable engines (``engines``).
 
 ``simulate(config, backend)`` returns a ``RunResult`` whatever the engine: the compiled
-closed form (``analytic``) or the Exudyn kinematic tree (``exudyn``).
+closed form (``analytic``, event-driven with limiters) or the Exudyn kinematic tree
+(``exudyn``, penalty contact with limiters).
 """
 
 from __future__ import annotations
@@ -9,21 +10,28 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from analytic import IntegrationError, Trajectory, energy, integrate
+from analytic import IntegrationError, Trajectory, energy
 
 from .config import ChainConfig
+from .engines import ENGINES, EngineRun, engine
 from .errors import SimulationError
 
-BACKENDS = ("analytic", "exudyn")
+if TYPE_CHECKING:
+    from analytic.events import EventLog
+
+BACKENDS = tuple(ENGINES)
 
 
 @dataclass
 class RunResult:
-    """A simulated run: samples t [s], psi [rad], omega [rad/s], control u and torque [N m]."""
+    """A simulated run: samples t [s], psi [rad], omega [rad/s], control u [-] and drive
+    torque [N m]; ``wall_s`` [s] the engine's wall time, ``n_fev`` its right-hand-side
+    evaluations. With limiters: ``contact_names``, ``in_contact`` (samples x contacts, True
+    where closed or penetrated) and, from the event-driven engine, the ``events`` log."""
 
     name: str
     backend: str
@@ -33,7 +41,10 @@ class RunResult:
     u: np.ndarray
     torque_nm: np.ndarray
     wall_s: float
-    info: dict = field(default_factory=dict)
+    n_fev: int = 0
+    events: "EventLog | None" = None
+    in_contact: np.ndarray | None = None
+    contact_names: list[str] = field(default_factory=list)
 
     @property
     def n_links(self) -> int:
@@ -44,72 +55,46 @@ class RunResult:
         return np.array([energy(L.K, L.M, p, w) for p, w in zip(self.psi, self.omega)])
 
 
-def run_trajectory(config: ChainConfig, backend: str | None = None) -> tuple[Trajectory, float]:
-    """Integrate with the chosen backend; return the trajectory and the wall time [s]."""
-    traj, wall, _ = run_with_events(config, backend)
-    return traj, wall
-
-
-def run_with_events(config: ChainConfig, backend: str | None = None) -> tuple[Trajectory, float, Any]:
-    """As ``run_trajectory``, plus the contact record of a config with limiters: the
-    event log (``analytic.events.EventLog``) of the analytic backend, or for the exudyn
-    backend (penalty contact) a bool array (samples x contacts) of penetration; else None."""
+def run_engine(config: ChainConfig, backend: str | None = None) -> tuple[EngineRun, float]:
+    """Integrate with the chosen engine; (its run, wall time [s]). A failed or diverged run
+    is a ``SimulationError`` carrying the samples computed before it (``partial``)."""
     backend = backend or config.backend
-    if backend not in BACKENDS:
-        raise SimulationError(f"backend: '{backend}' is not one of {', '.join(BACKENDS)}")
-    contacts = getattr(config, "limiters", None) or []
-    record: Any = None
+    try:
+        run = engine(backend)
+    except ValueError as exc:
+        raise SimulationError(str(exc)) from None
     t0 = time.perf_counter()
     try:
-        if backend == "analytic" and contacts:
-            from analytic.events import integrate_events
-
-            traj, record = integrate_events(config.model, contacts, config.x0, config.t_eval,
-                                            rtol=config.rtol, atol=config.atol)
-        elif backend == "analytic":
-            traj = integrate(config.model, config.x0, config.t_eval, rtol=config.rtol, atol=config.atol)
-        elif contacts:
-            from .exudyn_contact import ExudynContactChain, penetration_mask
-
-            cm = config.spec.contact_model
-            traj = ExudynContactChain(config.model, config.physical, contacts, stiffness=cm.stiffness,
-                                      angle_stiffness=cm.angle_stiffness, rtol=config.rtol).simulate(
-                config.x0, config.t_eval)
-            record = penetration_mask(contacts, traj)
-        else:
-            from .exudyn_model import ExudynChain
-
-            traj = ExudynChain(config.model, config.physical, rtol=config.rtol).simulate(config.x0, config.t_eval)
+        result = run(config)
     except IntegrationError as exc:
-        raise SimulationError(f"{config.name}: {exc}", partial=getattr(exc, "partial", None)) from None
+        raise SimulationError(f"{config.name}: {exc}", partial=exc.partial) from None
     wall = time.perf_counter() - t0
+    traj = result.trajectory
     if not np.all(np.isfinite(traj.x)):
         bad = int(np.argmax(~np.all(np.isfinite(traj.x), axis=1)))
         raise SimulationError(
             f"{config.name}: the {backend} run diverged at t = {traj.t[bad]:.6g} s",
             partial=Trajectory(traj.t[:bad], traj.x[:bad]),
         )
-    return traj, wall, record
+    return result, wall
+
+
+def run_trajectory(config: ChainConfig, backend: str | None = None) -> tuple[Trajectory, float]:
+    """Integrate with the chosen engine; return the trajectory and the wall time [s]."""
+    result, wall = run_engine(config, backend)
+    return result.trajectory, wall
 
 
 def simulate(config: ChainConfig, backend: str | None = None) -> RunResult:
     """Simulate a configuration; the forcing is sampled into u and torque alongside."""
     backend = backend or config.backend
-    traj, wall, record = run_with_events(config, backend)
+    result, wall = run_engine(config, backend)
+    traj = result.trajectory
     f = config.model.forcing
     u = np.array([f.control(t) for t in traj.t])
     tau = np.array([f.value(t) for t in traj.t])
-    info: dict = {"n_fev": traj.n_fev}
-    if record is not None:
-        from analytic.events import EventLog
-
-        info["contact_names"] = [c.name for c in config.limiters]
-        if isinstance(record, EventLog):
-            info["events"] = record
-            info["in_contact"] = record.active_mask(traj.t)
-        else:
-            info["in_contact"] = record
-    return RunResult(config.name, backend, traj.t, traj.psi.copy(), traj.omega.copy(), u, tau, wall, info)
+    return RunResult(config.name, backend, traj.t, traj.psi.copy(), traj.omega.copy(), u, tau, wall, traj.n_fev,
+                     result.events, result.in_contact, [c.name for c in config.limiters])
 
 
 def write_run(result: RunResult, config: ChainConfig, out: str | Path) -> Path:
@@ -131,6 +116,6 @@ def write_run(result: RunResult, config: ChainConfig, out: str | Path) -> Path:
                    sample_rate_hz=config.spec.simulation.sample_rate_hz,
                    amplitude_nm=getattr(fspec, "amplitude_nm", None) if forced else None,
                    alpha=getattr(fspec, "duty", 0.5), source="mbs-pendulum simulate")
-    if "events" in result.info:
-        result.info["events"].write_csv(out / f"{stem}_events.csv")
+    if result.events is not None:
+        result.events.write_csv(out / f"{stem}_events.csv")
     return csv

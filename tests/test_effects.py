@@ -66,7 +66,7 @@ def test_stribeck_stiffness_drag_terms() -> None:
 
 
 def test_reaction_forces_match_pinocchio() -> None:
-    from mbs_pendulum.pinocchio_model import PinocchioChain
+    from mbs_pendulum.engines.pinocchio import PinocchioChain
 
     phys = physical_from_lumped(c1_lumped())
     pc = PinocchioChain(phys)

@@ -27,7 +27,7 @@ from analytic import (
     lumped_from_physical,
     physical_from_lumped,
 )
-from mbs_pendulum.exudyn_model import (
+from mbs_pendulum.engines.exudyn import (
     ExudynChain,
     absolute_from_relative,
     quintic_hermite,

@@ -9,7 +9,7 @@ import pytest
 from analytic import ChainModel, JointResistance, LumpedChain, NoForcing, physical_from_lumped
 from analytic.events import integrate_events
 from analytic.limiters import angle_stop, point_line
-from mbs_pendulum.exudyn_contact import (
+from mbs_pendulum.engines.exudyn import (
     ExudynContactChain, damping_ratio, post_impact_ratio, restitution_of_damping,
 )
 
@@ -51,7 +51,7 @@ def test_single_pendulum_converges_to_newton_restitution() -> None:
 
 def test_no_contact_no_change() -> None:
     """Far from the obstacle the contact chain is the plain chain."""
-    from mbs_pendulum.exudyn_model import ExudynChain
+    from mbs_pendulum.engines.exudyn import ExudynChain
 
     model, ph = _single()
     stop = angle_stop(1, "min", -1.0, E, link=1)

@@ -19,7 +19,7 @@ from analytic import (
     ChainModel, PhysicalChain, RecordedForcing, SineForcing, SquareWave, integrate, physical_from_lumped,
 )
 from analytic.dynamics import Effects
-from mbs_pendulum.exudyn_model import ExudynChain
+from mbs_pendulum.engines.exudyn import ExudynChain
 from tests.conftest import c1_lumped, c1_model
 
 REF_TOL = {"rtol": 1e-12, "atol": 1e-14}

@@ -27,7 +27,7 @@ limiters:
 Optional per entry: ``name`` (default ``limiters[i]``; a slot gives ``name:lo`` / ``name:hi``).
 The ``contact_model`` block (optional) sets the Exudyn penalty contact: ``stiffness`` [N/m for
 point contacts, N m/rad for angle stops] and ``damping`` (``restitution``: the damper that gives
-e, see mbs_pendulum.exudyn_contact).
+e, see mbs_pendulum.engines.exudyn.contact).
 
 ``build_limiters`` turns the entries into ``analytic.limiters.Contact`` objects for a physical
 chain and checks that the initial state is not inside an obstacle; every defect is a

@@ -41,7 +41,8 @@ import numpy as np
 from analytic import ChainModel, PhysicalChain, Trajectory
 from analytic.limiters import Contact, pack
 
-from .exudyn_model import ExudynChain, python_effect_force_function, python_force_function
+from .chain import ExudynChain
+from .forces import python_effect_force_function, python_force_function
 
 ZETA_MAX = 5.0
 

@@ -1,0 +1,29 @@
+"""The Exudyn view of a chain: the kinematic tree (``kinematics``), its generalized forces
+(``forces``), the solver and output (``chain``), limiters as penalty contacts (``contact``)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .. import EngineRun
+from .chain import ExudynChain
+from .contact import ExudynContactChain, damping_ratio, penetration_mask, post_impact_ratio, restitution_of_damping
+from .kinematics import absolute_from_relative, quintic_hermite, relative_from_absolute
+
+if TYPE_CHECKING:
+    from ...config import ChainConfig
+
+__all__ = ["ExudynChain", "ExudynContactChain", "damping_ratio", "penetration_mask", "post_impact_ratio",
+           "restitution_of_damping", "absolute_from_relative", "quintic_hermite", "relative_from_absolute", "run"]
+
+
+def run(config: "ChainConfig") -> EngineRun:
+    """Simulate the config in Exudyn (relative tolerance ``config.rtol``); with limiters the
+    penalty contact of ``config.contact_model``, and the penetration mask as ``in_contact``."""
+    if config.limiters:
+        cm = config.contact_model
+        traj = ExudynContactChain(config.model, config.physical, config.limiters, stiffness=cm.stiffness,
+                                  angle_stiffness=cm.angle_stiffness, rtol=config.rtol).simulate(config.x0,
+                                                                                                 config.t_eval)
+        return EngineRun(traj, None, penetration_mask(config.limiters, traj))
+    return EngineRun(ExudynChain(config.model, config.physical, rtol=config.rtol).simulate(config.x0, config.t_eval))
