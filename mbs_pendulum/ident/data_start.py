@@ -43,7 +43,9 @@ from analytic import ChainModel, JointResistance, LumpedChain, RealisabilityErro
 
 from ..data import ExperimentSet
 from ..errors import MbsPendulumError
-from ..residuals import _jump_mask, _sample_step, equation_error, noise_floor_report, to_jsonable
+from ..residuals import equation_error, noise_floor_report, to_jsonable
+from ..residuals.equation_error import _jump_mask
+from ..residuals.signals import _sample_step
 from .parameters import inertial_names, lumped_from_values, values_from_lumped
 
 __all__ = ["DataStart", "DataStartError", "choose_filters", "regressor", "start_from_data", "theta_names"]
