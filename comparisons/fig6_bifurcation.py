@@ -21,7 +21,8 @@ import time
 from pathlib import Path
 
 
-from mbs_pendulum.analysis.bifurcation import BIFURCATIONS, hysteresis, plot_diagram, sweep
+from mbs_pendulum.analysis.bifurcation import BIFURCATIONS, hysteresis, sweep
+from mbs_pendulum.plotting.analysis import plot_diagram
 
 
 def main(argv=None) -> int:

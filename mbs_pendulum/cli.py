@@ -17,7 +17,7 @@ from .errors import MbsPendulumError
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .config import load_config, parse_set
-    from .plots import plot_angles, plot_phase
+    from .plotting.runs import plot_angles, plot_phase
     from .simulation import simulate, write_run
 
     cfg = load_config(args.config, parse_set(args.set))

@@ -240,30 +240,3 @@ def hysteresis(records_up: list[dict], records_down: list[dict], coord: int = 0,
         if np.max(np.abs(a - b)) > tol:
             out.append(r["value"])
     return out
-
-
-def plot_diagram(results: dict[str, list[dict]], path, coords=(0, 1, 2), xlabel: str = "f [Hz]") -> None:
-    """Stroboscopic samples against the parameter, one row per direction (increasing /
-    decreasing, as in the paper's Fig. 6), one column per coordinate (psi_i)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names = list(results)
-    fig, axes = plt.subplots(len(names), len(coords), figsize=(4 * len(coords), 2.8 * len(names)),
-                             squeeze=False, sharex=True)
-    for r_i, name in enumerate(names):
-        recs = results[name]
-        for c_i, c in enumerate(coords):
-            ax = axes[r_i, c_i]
-            xs = [r["value"] for r in recs for _ in r["samples"]]
-            ys = [s[c] for r in recs for s in r["samples"]]
-            ax.scatter(xs, ys, s=0.5, color="k" if name.startswith("up") else "C3")
-            ax.set_ylabel(f"ψ{c + 1} [rad]" if c < 3 else f"x{c + 1}")
-            ax.set_title(f"{name} ({'increasing' if name.startswith('up') else 'decreasing'})", fontsize=9)
-            if r_i == len(names) - 1:
-                ax.set_xlabel(xlabel)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)

@@ -23,7 +23,7 @@ def cmd_lyapunov(args: argparse.Namespace) -> int:
     from mbs_pendulum.api import lyapunov_spectrum
     from mbs_pendulum.config import load_config, parse_set
 
-    from .lyapunov import plot_running
+    from mbs_pendulum.plotting.analysis import plot_running
 
     from analytic.integrate import IntegrationError
 
@@ -139,8 +139,9 @@ def add_floquet_parser(sub) -> argparse.ArgumentParser:
 
 def cmd_bifurcation(args: argparse.Namespace) -> int:
     from mbs_pendulum.config import parse_set
+    from mbs_pendulum.plotting.analysis import plot_diagram
 
-    from .bifurcation import hysteresis, plot_diagram, sweep
+    from .bifurcation import hysteresis, sweep
 
     a, b = args.range
     t = time.perf_counter()

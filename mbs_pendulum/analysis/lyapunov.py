@@ -315,22 +315,3 @@ def finite_difference_largest(model: ChainModel, x0: np.ndarray, periods: int, t
         acc += math.log(g / (2.0 * d0))
         v = d / g
     return acc / (periods * T)
-
-
-def plot_running(result: LyapunovResult, path) -> None:
-    """Running estimates of the exponents against time (to judge convergence)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for i in range(result.running.shape[1]):
-        ax.plot(result.times, result.running[:, i], lw=1, label=f"λ{i + 1} = {result.exponents[i]:.4g}")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("running estimate [1/s]")
-    ax.axhline(0.0, color="k", lw=0.5)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)

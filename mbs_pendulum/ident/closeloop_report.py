@@ -5,40 +5,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..config import ChainConfig  # noqa: E402
-from ..data import ExperimentSet  # noqa: E402
-from ..residual_plots import plot_state_bins, plot_whiteness  # noqa: E402
-from ..residuals import run_diagnostics  # noqa: E402
-from .closeloop import CloseLoopResult  # noqa: E402
-from .model_yaml import model_document, write_model_yaml  # noqa: E402
-from .report import MAX_PANELS, markdown_parameters, parameter_table, plot_residual_series, run_table  # noqa: E402
-
-
-def plot_decay(base_series: dict, final_series: dict, path: Path, tail_fraction: float = 0.3) -> Path:
-    """Fig. 5 analogue: a run (the decaying one if any) with both models, and a zoom of its tail."""
-    t = base_series["t"]
-    n = base_series["psi_meas"].shape[1]
-    k0 = int((1 - tail_fraction) * t.size)
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5))
-    for ax, sl, title in ((axes[0], slice(None), "whole run"), (axes[1], slice(k0, None), "tail (zoom)")):
-        for i in range(n):
-            ax.plot(t[sl], base_series["psi_meas"][sl, i], ".", ms=2, color=f"C{i}", label=f"data $\\psi_{i + 1}$")
-            ax.plot(t[sl], base_series["psi_model"][sl, i], ":", lw=1.0, color=f"C{i}")
-            ax.plot(t[sl], final_series["psi_model"][sl, i], "-", lw=0.9, color=f"C{i}")
-        ax.set_title(f"{base_series['name']}: {title} — dots data, dotted base model, solid final model", fontsize=9)
-        ax.set_ylabel("angle [rad]")
-    axes[1].set_xlabel("t [s]")
-    axes[0].legend(ncol=n, fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+from ..config import ChainConfig
+from ..data import ExperimentSet
+from ..plotting.identification import plot_decay, plot_residual_series
+from ..plotting.residuals import plot_state_bins, plot_whiteness
+from ..residuals import run_diagnostics
+from .closeloop import CloseLoopResult
+from .model_yaml import model_document, write_model_yaml
+from .report import MAX_PANELS, markdown_parameters, parameter_table, run_table
 
 
 def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: ExperimentSet, out: Path,

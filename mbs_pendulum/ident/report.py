@@ -6,16 +6,12 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from ..config import ChainConfig  # noqa: E402
-from ..data import ExperimentSet  # noqa: E402
-from ..residuals import fit_percent  # noqa: E402
-from .model_yaml import model_document, write_model_yaml  # noqa: E402
-from .uncertainty import strongest_correlations  # noqa: E402
+from ..config import ChainConfig
+from ..data import ExperimentSet
+from ..plotting.identification import plot_residual_series, plot_runs
+from ..residuals import fit_percent
+from .model_yaml import model_document, write_model_yaml
+from .uncertainty import strongest_correlations
 
 if TYPE_CHECKING:
     from .fitting import IdentificationResult
@@ -44,43 +40,6 @@ def run_table(res: "IdentificationResult") -> tuple[list[dict], list[dict]]:
         rows.append({"name": s["name"], "fcr": s["fcr"], "fit_percent": [float(f) for f in fit],
                      "samples": int(s["t"].size), "x0": [float(x) for x in s["x0"]]})
     return rows, series
-
-
-def plot_runs(series: list[dict], path: Path, title: str) -> Path:
-    n_runs = len(series)
-    n = series[0]["psi_meas"].shape[1]
-    fig, axes = plt.subplots(n_runs, 1, figsize=(10, 2.4 * n_runs), squeeze=False)
-    for ax, s in zip(axes[:, 0], series):
-        for i in range(n):
-            ax.plot(s["t"], s["psi_meas"][:, i], ".", ms=1.5, color=f"C{i}")
-            ax.plot(s["t"], s["psi_model"][:, i], "-", lw=0.9, color=f"C{i}", label=f"$\\psi_{i + 1}$")
-        ax.set_ylabel("angle [rad]")
-        ax.set_title(f"{s['name']}: data (dots), model (lines), F_cr {s['fcr']:.3e} rad$^2$", fontsize=9)
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[0, 0].legend(ncol=n, fontsize=8, loc="upper right")
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def plot_residual_series(series: list[dict], path: Path, title: str) -> Path:
-    n_runs = len(series)
-    n = series[0]["psi_meas"].shape[1]
-    fig, axes = plt.subplots(n_runs, 1, figsize=(10, 2.0 * n_runs), squeeze=False, sharex=False)
-    for ax, s in zip(axes[:, 0], series):
-        for i in range(n):
-            ax.plot(s["t"], s["residual"][:, i], lw=0.6, label=f"link {i + 1}")
-        ax.set_ylabel("residual [rad]")
-        ax.set_title(s["name"], fontsize=9)
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[0, 0].legend(ncol=n, fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 def identification_json(res: "IdentificationResult") -> dict:

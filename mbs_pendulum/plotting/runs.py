@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .simulation import RunResult  # noqa: E402
+from ..simulation import RunResult  # noqa: E402
 
 
 def plot_angles(result: RunResult, path: str | Path) -> Path:
