@@ -26,12 +26,10 @@ import tempfile
 import time
 from pathlib import Path
 
-
 import numpy as np
 
 from analytic.events import integrate_events
 from analytic.integrate import integrate
-
 from mbs_pendulum.analysis.bifurcation import sweep
 from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum
 from mbs_pendulum.config import load_config

@@ -25,7 +25,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 from mbs_pendulum.config import load_config
 from mbs_pendulum.data import read_experiments
 from mbs_pendulum.ident.fitting import build_structure, fit_structure, initial_fcr

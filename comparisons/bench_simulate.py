@@ -25,8 +25,14 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-
-from analytic import ChainModel, gravity_torque, integrate, mass_matrix, resistance_torque, velocity_matrix
+from analytic import (
+    ChainModel,
+    gravity_torque,
+    integrate,
+    mass_matrix,
+    resistance_torque,
+    velocity_matrix,
+)
 from mbs_pendulum.config import load_config
 
 LADDER = [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]

@@ -27,8 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-
-from analytic import ChainModel, JointResistance, LumpedChain, NoForcing, physical_from_lumped
+from analytic import (
+    ChainModel,
+    JointResistance,
+    LumpedChain,
+    NoForcing,
+    physical_from_lumped,
+)
 from analytic.events import integrate_events
 from analytic.limiters import angle_stop, point_line
 from mbs_pendulum.engines.exudyn import ExudynContactChain, post_impact_ratio

@@ -22,10 +22,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-
 from analytic import physical_from_lumped
-from mbs_pendulum.config import load_config, parse_set
 from mbs_pendulum.agreement import crosscheck
+from mbs_pendulum.config import load_config, parse_set
 from mbs_pendulum.engines.pinocchio import closed_form_errors
 
 OUT = Path(__file__).resolve().parent / "output"

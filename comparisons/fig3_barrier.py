@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 from analytic.events import integrate_events
 from analytic.limiters import point_position
 from mbs_pendulum.config import load_config

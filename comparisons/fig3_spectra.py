@@ -31,7 +31,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum
 from mbs_pendulum.config import load_config
 

@@ -20,7 +20,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-
 from analytic import ChainModel, RecordedForcing, integrate
 from mbs_pendulum.config import load_config
 from mbs_pendulum.data import read_experiments

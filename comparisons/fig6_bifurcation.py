@@ -20,7 +20,6 @@ import sys
 import time
 from pathlib import Path
 
-
 from mbs_pendulum.analysis.bifurcation import BIFURCATIONS, hysteresis, sweep
 from mbs_pendulum.plotting.analysis import plot_diagram
 

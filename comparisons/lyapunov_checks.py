@@ -29,14 +29,16 @@ from pathlib import Path
 
 import numpy as np
 
-
 from analytic.events import integrate_events
 from analytic.integrate import integrate
 from mbs_pendulum.analysis.benettin import basis_with_first
 from mbs_pendulum.analysis.bouncing_ball import BouncingBall
 from mbs_pendulum.analysis.hybrid import hybrid_monodromy
 from mbs_pendulum.analysis.lyapunov import (
-    finite_difference_largest, lyapunov_spectrum, two_trajectory_largest)
+    finite_difference_largest,
+    lyapunov_spectrum,
+    two_trajectory_largest,
+)
 from mbs_pendulum.analysis.poincare import off_contact_start
 from mbs_pendulum.config import load_config
 

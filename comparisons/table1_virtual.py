@@ -20,8 +20,13 @@ import json
 import sys
 from pathlib import Path
 
-
-from mbs_pendulum.config import PAPER_DAMPING, PAPER_INERTIA, PAPER_MOMENT, PAPER_TORQUE, load_config
+from mbs_pendulum.config import (
+    PAPER_DAMPING,
+    PAPER_INERTIA,
+    PAPER_MOMENT,
+    PAPER_TORQUE,
+    load_config,
+)
 from mbs_pendulum.data import read_experiments
 from mbs_pendulum.ident.identify import identify
 from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig

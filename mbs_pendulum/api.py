@@ -14,9 +14,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the heavy modules load on first use (``import mbs_pendulum`` stays fast)
+    from .agreement import CrossCheck
     from .analysis.lyapunov import LyapunovResult
     from .config import ChainConfig
-    from .agreement import CrossCheck
     from .data import ExperimentSet
     from .ident.closeloop import CloseLoopResult, CloseLoopSettings
     from .ident.fitting import IdentificationResult
@@ -161,7 +161,8 @@ def close_loop(data: "ExperimentSet | str | Path", model: "ChainConfig | str | P
         ``verdict`` (``none`` / ``effect_found`` / ``unexplained``), the effects accepted,
         base and final fits, noise floor [rad^2], held-out RMS before and after [rad].
     """
-    from .ident.closeloop import CloseLoopSettings, close_loop as loop
+    from .ident.closeloop import CloseLoopSettings
+    from .ident.closeloop import close_loop as loop
     from .ident.closeloop_report import write_closeloop_outputs, write_holdout
 
     exp, folder = data_folder(data)
@@ -206,7 +207,8 @@ def predict(model: "ChainConfig | str | Path", data: "ExperimentSet | str | Path
         ``duration_s``, ...), ``protocol`` and ``model`` (the model's name).
     """
     from .config import ChainConfig
-    from .prediction import load_model, predict as run
+    from .prediction import load_model
+    from .prediction import predict as run
 
     exp, _ = data_folder(data)
     cfg = model if isinstance(model, ChainConfig) else load_model(model, exp.links)

@@ -229,7 +229,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "the sample clock")
     v.set_defaults(func=cmd_virtual_rig)
 
-    from .analysis.cli_commands import add_bifurcation_parser, add_floquet_parser, add_lyapunov_parser
+    from .analysis.cli_commands import (
+        add_bifurcation_parser,
+        add_floquet_parser,
+        add_lyapunov_parser,
+    )
 
     add_lyapunov_parser(sub)
     add_floquet_parser(sub)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analytic import ChainModel, JointResistance, LumpedChain, SquareWave
+from analytic import ChainModel, JointResistance, LumpedChain, PhysicalChain, SquareWave
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("MBS_PENDULUM_DATA", REPO.parent / "shared" / "data"))
@@ -26,6 +26,13 @@ def c1_model(frequency_hz: float = 0.2) -> ChainModel:
         JointResistance.paper([97.53e-3, 13.77e-3, 6.61e-3], 6.77, 0.532e-3),
         SquareWave(1.718, 2 * np.pi * frequency_hz),
     )
+
+
+def random_chain(n: int, seed: int) -> PhysicalChain:
+    """A random physical chain of n links (masses, COM distances, inertias, lengths in SI)."""
+    rng = np.random.default_rng(seed)
+    return PhysicalChain(rng.uniform(0.2, 3, n), rng.uniform(0.02, 0.3, n), rng.uniform(1e-4, 2e-2, n),
+                         rng.uniform(0.1, 0.5, n), 9.81)
 
 
 @pytest.fixture

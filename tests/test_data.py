@@ -7,7 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mbs_pendulum.data import read_experiments, read_run_csv, write_manifest, write_run_csv
+from mbs_pendulum.data import (
+    read_experiments,
+    read_run_csv,
+    write_manifest,
+    write_run_csv,
+)
 from mbs_pendulum.errors import DataError
 from tests.conftest import SHARED_DATA
 

@@ -15,8 +15,7 @@ from mbs_pendulum.cli import main
 from mbs_pendulum.config import build_config
 from mbs_pendulum.data import read_experiments, write_manifest, write_run_csv
 from mbs_pendulum.prediction import predict
-
-from .conftest import SHARED_DATA
+from tests.conftest import SHARED_DATA
 
 DOC = {"name": "double", "gravity_mps2": 9.81,
        "chain": {"links": [{"mass_kg": 0.1, "com_m": 0.1, "inertia_com_kgm2": 4.5e-4, "length_m": 0.17},

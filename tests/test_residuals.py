@@ -22,7 +22,11 @@ from analytic import (
 )
 from analytic.chain import reaction_forces
 from analytic.dynamics import Effects
-from mbs_pendulum.plotting.residuals import plot_residuals, plot_state_bins, plot_whiteness
+from mbs_pendulum.plotting.residuals import (
+    plot_residuals,
+    plot_state_bins,
+    plot_whiteness,
+)
 from mbs_pendulum.residuals import (
     autocorrelation,
     binned,

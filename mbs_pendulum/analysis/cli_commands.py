@@ -20,12 +20,10 @@ from mbs_pendulum.errors import MbsPendulumError
 
 
 def cmd_lyapunov(args: argparse.Namespace) -> int:
+    from analytic.integrate import IntegrationError
     from mbs_pendulum.api import lyapunov_spectrum
     from mbs_pendulum.config import load_config, parse_set
-
     from mbs_pendulum.plotting.analysis import plot_running
-
-    from analytic.integrate import IntegrationError
 
     cfg = load_config(args.config, parse_set(args.set))
     t = time.perf_counter()

@@ -16,7 +16,12 @@ import numpy as np
 
 from ..config import ChainConfig
 from ..errors import MbsPendulumError
-from .poincare import PeriodicOrbit, off_contact_start, refine_periodic_orbit, stroboscopic_map
+from .poincare import (
+    PeriodicOrbit,
+    off_contact_start,
+    refine_periodic_orbit,
+    stroboscopic_map,
+)
 from .sweep_events import attractor_period
 
 

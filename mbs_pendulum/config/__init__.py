@@ -10,11 +10,28 @@ Everything is SI after ``build_config``; a defect raises ``ConfigError`` naming 
 """
 
 from .build import ChainConfig, build_config
-from .io import LIMITER_PRESETS, PRESETS, apply_overrides, load_config, load_yaml, parse_set, preset_path, resolve
+from .io import (
+                     LIMITER_PRESETS,
+                     PRESETS,
+                     apply_overrides,
+                     load_config,
+                     load_yaml,
+                     parse_set,
+                     preset_path,
+                     resolve,
+)
 from .limiters import build_limiters, parse_limiters
 from .messages import _from_validation
-from .schema import (PAPER_DAMPING, PAPER_INERTIA, PAPER_MOMENT, PAPER_TORQUE, ConfigSpec, ContactModelSpec,
-                     EffectsSpec, LimiterSpec)
+from .schema import (
+                     PAPER_DAMPING,
+                     PAPER_INERTIA,
+                     PAPER_MOMENT,
+                     PAPER_TORQUE,
+                     ConfigSpec,
+                     ContactModelSpec,
+                     EffectsSpec,
+                     LimiterSpec,
+)
 
 __all__ = ["ChainConfig", "build_config", "LIMITER_PRESETS", "PRESETS", "apply_overrides", "load_config", "load_yaml",
            "parse_set", "preset_path", "resolve", "build_limiters", "parse_limiters", "ConfigSpec",

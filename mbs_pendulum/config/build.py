@@ -38,8 +38,20 @@ from analytic.forcing import Forcing
 from ..errors import ConfigError, DataError
 from .limiters import build_limiters
 from .messages import _from_validation
-from .schema import (PAPER_DAMPING, PAPER_INERTIA, PAPER_MOMENT, PAPER_TORQUE, ConfigSpec, ContactModelSpec, EffectsSpec,
-                     LumpedSpec, RecordedSpec, ResistanceSpec, SineSpec, SquareSpec)
+from .schema import (
+    PAPER_DAMPING,
+    PAPER_INERTIA,
+    PAPER_MOMENT,
+    PAPER_TORQUE,
+    ConfigSpec,
+    ContactModelSpec,
+    EffectsSpec,
+    LumpedSpec,
+    RecordedSpec,
+    ResistanceSpec,
+    SineSpec,
+    SquareSpec,
+)
 
 
 @dataclass

@@ -46,7 +46,12 @@ import numpy as np
 from ..config import ChainConfig
 from ..data import ExperimentSet
 from ..residuals import state_bins
-from .fitting import IdentificationResult, build_structure, fit_structure, print_progress
+from .fitting import (
+    IdentificationResult,
+    build_structure,
+    fit_structure,
+    print_progress,
+)
 from .parameters import EffectTerm, effect_parameters
 from .problem import IdentificationProblem, RunData, estimate_noise_floor, prepare_runs
 from .shooting import HorizonPlan, plan_stages

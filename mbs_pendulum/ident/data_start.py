@@ -39,7 +39,13 @@ from scipy.ndimage import uniform_filter1d
 from scipy.optimize import least_squares, lsq_linear, minimize_scalar
 from scipy.signal import savgol_coeffs, savgol_filter
 
-from analytic import ChainModel, JointResistance, LumpedChain, RealisabilityError, check_realisable
+from analytic import (
+    ChainModel,
+    JointResistance,
+    LumpedChain,
+    RealisabilityError,
+    check_realisable,
+)
 
 from ..data import ExperimentSet
 from ..errors import MbsPendulumError

@@ -14,9 +14,15 @@ import numpy as np
 
 from ..config import ChainConfig
 from ..data import ExperimentSet
-from .fitting import IdentificationResult, build_structure, fit_structure, print_progress
+from .fitting import (
+    IdentificationResult,
+    build_structure,
+    fit_structure,
+    print_progress,
+)
 from .parameters import ModelStructure
 from .problem import RunData, estimate_noise_floor, prepare_runs
+
 
 def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: str | None = None,
              resume: bool = False, quiet: bool = False, run_names: list[str] | None = None, starts: int = 1,
@@ -54,7 +60,8 @@ def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: 
         z0 = None
         res_resume = resume
         if starts > 1 and stage["k"] == 1:
-            from .multistart import run_multistart, summary as multistart_summary
+            from .multistart import run_multistart
+            from .multistart import summary as multistart_summary
 
             records = run_multistart(s, runs, optimizer, ident.max_iterations, estimate_ic, out, starts,
                                      spread, seed, workers, scheduler, resume, quiet)

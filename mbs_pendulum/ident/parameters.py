@@ -16,7 +16,13 @@ from typing import Iterable
 
 import numpy as np
 
-from analytic import ChainModel, JointResistance, LumpedChain, RecordedForcing, physical_from_lumped
+from analytic import (
+    ChainModel,
+    JointResistance,
+    LumpedChain,
+    RecordedForcing,
+    physical_from_lumped,
+)
 from analytic.dynamics import Effects
 from analytic.forcing import Forcing, SwitchedForcing
 

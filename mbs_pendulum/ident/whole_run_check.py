@@ -27,7 +27,7 @@ import numpy as np
 
 from ..data import ExperimentSet
 from .problem import drive_shifts, prepare_runs
-from .shooting import HorizonPlan, warm_start, fit_segment_states
+from .shooting import HorizonPlan, fit_segment_states, warm_start
 from .validation import heldout_rms
 
 

@@ -33,7 +33,14 @@ side of the equations of motion, with the model's optional effects), lagged_driv
 """
 
 from .bins import state_bins
-from .compare import autocorrelation, binned, cross_correlation, fcr, fit_percent, whiteness
+from .compare import (
+    autocorrelation,
+    binned,
+    cross_correlation,
+    fcr,
+    fit_percent,
+    whiteness,
+)
 from .diagnostics import run_diagnostics
 from .equation_error import chain_lhs, equation_error, lagged_drive
 from .noise import noise_floor, noise_floor_report

@@ -8,7 +8,6 @@ import math
 import numpy as np
 from scipy import stats
 
-
 from .signals import Z99, _as_2d, _check_lag, _xcorr_sums
 
 

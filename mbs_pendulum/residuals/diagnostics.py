@@ -7,7 +7,6 @@ from typing import Any
 import numpy as np
 from scipy.signal import savgol_filter
 
-
 from .bins import state_bins
 from .compare import autocorrelation, cross_correlation, fcr, fit_percent, whiteness
 from .equation_error import _odd_window, equation_error

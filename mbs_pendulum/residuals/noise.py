@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 
-
 from .signals import Array, _as_2d
 
 

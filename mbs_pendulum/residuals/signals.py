@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 from scipy import fft as sp_fft
 
-
 Array = np.ndarray
 
 #: two-sided 99 % quantile of the standard normal distribution

@@ -7,7 +7,13 @@ from typing import TYPE_CHECKING
 
 from .. import EngineRun
 from .chain import ExudynChain
-from .contact import ExudynContactChain, damping_ratio, penetration_mask, post_impact_ratio, restitution_of_damping
+from .contact import (
+    ExudynContactChain,
+    damping_ratio,
+    penetration_mask,
+    post_impact_ratio,
+    restitution_of_damping,
+)
 from .kinematics import absolute_from_relative, quintic_hermite, relative_from_absolute
 
 if TYPE_CHECKING:

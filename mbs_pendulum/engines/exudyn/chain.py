@@ -35,12 +35,29 @@ import numpy as np
 from exudyn.itemInterface import NodeGenericODE2, ObjectKinematicTree, SensorNode
 from numpy.typing import ArrayLike
 
-from analytic import ChainModel, IntegrationError, PhysicalChain, Trajectory, physical_from_lumped
+from analytic import (
+    ChainModel,
+    IntegrationError,
+    PhysicalChain,
+    Trajectory,
+    physical_from_lumped,
+)
 
-from .forces import (EffectParameters, ForceParameters, SymbolicForce, python_effect_force_function,
-                     python_force_function)
-from .kinematics import (Array, TreeParameters, absolute_from_relative, check_physical, quintic_hermite,
-                         relative_from_absolute)
+from .forces import (
+    EffectParameters,
+    ForceParameters,
+    SymbolicForce,
+    python_effect_force_function,
+    python_force_function,
+)
+from .kinematics import (
+    Array,
+    TreeParameters,
+    absolute_from_relative,
+    check_physical,
+    quintic_hermite,
+    relative_from_absolute,
+)
 
 
 @dataclass

@@ -73,7 +73,6 @@ from numpy.typing import ArrayLike
 from analytic import ChainModel
 from analytic.dynamics import Effects
 
-
 TWO_OVER_PI = 2.0 / math.pi
 
 

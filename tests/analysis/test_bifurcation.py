@@ -7,10 +7,18 @@ import numpy as np
 import pytest
 
 from mbs_pendulum.analysis import bifurcation as bif
-from mbs_pendulum.analysis.cli_commands import add_bifurcation_parser, add_lyapunov_parser
+from mbs_pendulum.analysis.cli_commands import (
+    add_bifurcation_parser,
+    add_lyapunov_parser,
+)
 from mbs_pendulum.analysis.lyapunov import lyapunov_spectrum
-from mbs_pendulum.analysis.poincare import (detect_bifurcations, find_periodic_orbit, monodromy,
-                                            stroboscopic_map, stroboscopic_samples)
+from mbs_pendulum.analysis.poincare import (
+    detect_bifurcations,
+    find_periodic_orbit,
+    monodromy,
+    stroboscopic_map,
+    stroboscopic_samples,
+)
 from mbs_pendulum.config import load_config
 
 

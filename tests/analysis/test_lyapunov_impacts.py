@@ -18,7 +18,6 @@ from mbs_pendulum.analysis.saltation import event_saltation
 from mbs_pendulum.config import load_config
 from tests.conftest import c1_model
 
-
 # ---------------------------------------------------------------------------- textbook
 
 
@@ -254,10 +253,10 @@ def test_saltation_determinant_for_random_impacts():
     """det S = e^2 for a single-contact Newton impact at any state of the triple pendulum,
     for angle stops and point-on-line contacts alike (the velocity map has det -e, the
     rank-one term multiplies it by v_n+ / v_n- = -e); e = 0 loses exactly one direction."""
+    from analytic import physical_from_lumped
     from analytic.events import EventRecord, impact_map, mass_matrix_p
     from analytic.limiters import point_line
     from tests.conftest import c1_lumped
-    from analytic import physical_from_lumped
 
     model = c1_model(0.5)
     ell = physical_from_lumped(c1_lumped(), last_length_m=0.2).length_m

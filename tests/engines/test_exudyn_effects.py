@@ -16,7 +16,13 @@ import numpy as np
 import pytest
 
 from analytic import (
-    ChainModel, PhysicalChain, RecordedForcing, SineForcing, SquareWave, integrate, physical_from_lumped,
+    ChainModel,
+    PhysicalChain,
+    RecordedForcing,
+    SineForcing,
+    SquareWave,
+    integrate,
+    physical_from_lumped,
 )
 from analytic.dynamics import Effects
 from mbs_pendulum.engines.exudyn import ExudynChain

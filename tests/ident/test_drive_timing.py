@@ -12,7 +12,11 @@ from analytic import ChainModel, RecordedForcing, SquareWave, SwitchedForcing, i
 from analytic.forcing import Forcing
 from mbs_pendulum.config import load_config
 from mbs_pendulum.data import read_experiments
-from mbs_pendulum.ident.drive_timing import drive_forcing, drive_switches, estimate_square_wave
+from mbs_pendulum.ident.drive_timing import (
+    drive_forcing,
+    drive_switches,
+    estimate_square_wave,
+)
 from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig
 
 DT = 0.01  # 100 Hz

@@ -6,11 +6,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analytic import ChainModel, JointResistance, LumpedChain, NoForcing, physical_from_lumped
+from analytic import (
+    ChainModel,
+    JointResistance,
+    LumpedChain,
+    NoForcing,
+    physical_from_lumped,
+)
 from analytic.events import integrate_events
 from analytic.limiters import angle_stop, point_line
 from mbs_pendulum.engines.exudyn import (
-    ExudynContactChain, damping_ratio, post_impact_ratio, restitution_of_damping,
+    ExudynContactChain,
+    damping_ratio,
+    post_impact_ratio,
+    restitution_of_damping,
 )
 
 B, MG, STOP, E = 0.16, 2.0, -0.2, 0.5

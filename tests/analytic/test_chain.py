@@ -9,7 +9,6 @@ from analytic import (
     ChainModel,
     JointResistance,
     LumpedChain,
-    PhysicalChain,
     RealisabilityError,
     SineForcing,
     chain_jacobian,
@@ -20,13 +19,7 @@ from analytic import (
     physical_from_lumped,
     velocity_matrix,
 )
-from tests.conftest import c1_lumped
-
-
-def random_chain(n: int, seed: int) -> PhysicalChain:
-    rng = np.random.default_rng(seed)
-    return PhysicalChain(rng.uniform(0.2, 3, n), rng.uniform(0.02, 0.3, n), rng.uniform(1e-4, 2e-2, n),
-                         rng.uniform(0.1, 0.5, n), 9.81)
+from tests.conftest import c1_lumped, random_chain
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 5, 10])

@@ -17,12 +17,16 @@ from analytic import check_realisable, integrate
 from mbs_pendulum.config import build_config, load_config
 from mbs_pendulum.data import ExperimentSet, Run, read_experiments
 from mbs_pendulum.errors import MbsPendulumError
-from mbs_pendulum.ident.data_start import DataStartError, regressor, start_from_data, theta_names
+from mbs_pendulum.ident.data_start import (
+    DataStartError,
+    regressor,
+    start_from_data,
+    theta_names,
+)
 from mbs_pendulum.published import published_config
 from mbs_pendulum.residuals import chain_lhs, equation_error
 from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig
-
-from .conftest import SHARED_DATA
+from tests.conftest import SHARED_DATA
 
 
 def chain_doc(links: list[tuple[float, float, float, float]], T: list[float], eps: float, c: list[float]) -> dict:

@@ -9,7 +9,7 @@ from analytic import ChainModel, JointResistance, SineForcing, lumped_from_physi
 from analytic._unrolled import rhs_into
 from analytic.codegen import MODULE_PATH, module_source
 from analytic.dynamics import Effects, rhs_into_loops, work_size
-from tests.test_chain import random_chain
+from tests.conftest import random_chain
 
 
 def test_committed_module_is_up_to_date() -> None:

@@ -11,8 +11,12 @@ from analytic.forcing import SineForcing, SquareWave
 from analytic.integrate import integrate
 from analytic.resistance import JointResistance
 from mbs_pendulum.analysis.benettin import basis_with_first
-from mbs_pendulum.analysis.lyapunov import (Propagator, kaplan_yorke, lyapunov_spectrum,
-                                            two_trajectory_largest)
+from mbs_pendulum.analysis.lyapunov import (
+    Propagator,
+    kaplan_yorke,
+    lyapunov_spectrum,
+    two_trajectory_largest,
+)
 from mbs_pendulum.config import load_config
 
 

@@ -11,7 +11,11 @@ import pytest
 
 import analytic
 from analytic import LumpedChain
-from mbs_pendulum.engines.pinocchio import PinocchioChain, build_model, compare_with_closed_form
+from mbs_pendulum.engines.pinocchio import (
+    PinocchioChain,
+    build_model,
+    compare_with_closed_form,
+)
 
 TOL = 1e-12
 N_STATES = 1000

@@ -11,12 +11,12 @@ from analytic import (
     NoForcing,
     chain_rhs,
     energy,
+    gravity_torque,
     integrate,
     mass_matrix,
     physical_from_lumped,
-    velocity_matrix,
-    gravity_torque,
     resistance_torque,
+    velocity_matrix,
 )
 from analytic.chain import reaction_forces
 from analytic.dynamics import Effects

@@ -11,7 +11,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
 
-from analytic import ChainModel, JointResistance, LumpedChain, NoForcing, SineForcing, energy, physical_from_lumped
+from analytic import (
+    ChainModel,
+    JointResistance,
+    LumpedChain,
+    NoForcing,
+    SineForcing,
+    energy,
+    physical_from_lumped,
+)
 from analytic.events import contact_reactions, impact_map, integrate_events, solve_lcp
 from analytic.forcing import Forcing
 from analytic.limiters import angle_stop, point_line, point_position

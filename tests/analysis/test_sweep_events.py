@@ -9,11 +9,9 @@ import numpy as np
 import pytest
 
 from mbs_pendulum.analysis.bifurcation import BIFURCATIONS, sweep
-from mbs_pendulum.analysis.poincare import find_periodic_orbit
+from mbs_pendulum.analysis.poincare import find_periodic_orbit, off_contact_start
 from mbs_pendulum.analysis.sweep_events import attractor_period, detect_along_branch
-from mbs_pendulum.config import load_yaml
-from mbs_pendulum.config import load_config, resolve
-from tests.test_lyapunov_impacts import _free_state_on_attractor
+from mbs_pendulum.config import load_config, load_yaml, resolve
 
 B, MG = 0.05, 0.5
 W0 = math.sqrt(MG / B)
@@ -82,7 +80,7 @@ def test_shooting_through_sliding_finds_the_fig3_periodic_orbit():
     convergence from a perturbed start; two zero multipliers (the -inf pair)."""
     cfg = load_config("fig3_periodic")
     contacts = cfg.limiters
-    t0, x = _free_state_on_attractor(cfg, contacts, 20)
+    t0, x = off_contact_start(cfg.model, contacts, cfg.x0, 20)
     orbit = find_periodic_orbit(cfg.model, x + 1e-4, 1, t0, contacts=contacts)
     assert orbit.converged and orbit.iterations <= 5 and orbit.stable
     assert np.abs(orbit.x - x).max() < 1e-6  # the attractor's point

@@ -7,8 +7,8 @@ import pytest
 
 from analytic import physical_from_lumped
 from analytic.limiters import LimiterError, angle_stop, point_line, point_position, slot
-from mbs_pendulum.errors import ConfigError
 from mbs_pendulum.config import build_limiters, load_config, parse_limiters, resolve
+from mbs_pendulum.errors import ConfigError
 from tests.conftest import c1_lumped
 
 ELL = np.array([0.17, 0.22, 0.24])
@@ -144,8 +144,8 @@ def test_cli_simulate_writes_the_event_log(tmp_path) -> None:
 
 @pytest.mark.skipif(not _wired(), reason="ConfigSpec has no `limiters` field yet")
 def test_crosscheck_compares_penalty_contact_with_the_reference() -> None:
-    from mbs_pendulum.config import load_config
     from mbs_pendulum.agreement import crosscheck
+    from mbs_pendulum.config import load_config
 
     cfg = load_config("fig3_periodic", {"simulation.t_end_s": 3.0})
     res = crosscheck(cfg, n_states=10)
