@@ -1,47 +1,8 @@
 """Event-driven reference integrator for the chain with rigid limiters (impacts, permanent contact).
 
-Modes
------
-The contacts of ``analytic.limiters`` (gaps g_k(psi) >= 0, Jacobians J_k, velocity terms
-Jdot_k psi_dot) are either FREE (watched for g_k crossing zero downwards) or ACTIVE
-(permanent contact: the trajectory slides on g_k = 0). With the active set S,
-
-    M psi_ddot = f(t, psi, psi_dot) + J_S^T lambda_S                          (1)
-    J_S psi_ddot + Jdot_S psi_dot = -2 beta g_S_dot - beta^2 g_S                (2)
-
-    lambda_S = -(J_S M^-1 J_S^T)^-1 (J_S a0 + Jdot_S psi_dot + 2 beta g_S_dot + beta^2 g_S),
-    a0 = M^-1 f  (the unconstrained acceleration of ``analytic.dynamics``).
-
-lambda_k >= 0 is the obstacle's reaction [N for a point contact, N m for an angle stop],
-pushing along +J_k^T (the side where g grows); beta [1/s] is a small Baumgarte term that
-only acts on drift (g_S and g_S_dot are zero on the exact solution). A contact DETACHES
-when its lambda crosses zero downwards.
-
-Smooth segments are integrated by a compiled DOP853 (the tableau, step control and 7th
-order dense output of ``analytic.integrate``, with the constrained right-hand side (1)-(2)).
-After every accepted step the free gaps and the active reactions are checked at the step's
-end (and, where g might dip below zero and come back inside the step, at 8 points of the
-dense output); a sign change is located on the dense output by the Illinois method to
-|dt| <= ``EVENT_XTOL_S`` (~1e-13 s).
-
-Impact law (generalised Newton, Moreau's form)
-----------------------------------------------
-At an impact the closed set C holds the contacts with |g| <= ``close_tol`` (the crossing one,
-the active ones, any other touching simultaneously). With A = J_C M^-1 J_C^T and the normal
-velocities before, v_n- = J_C psi_dot-, the inelastic impulse Lambda_0 solves the LCP
-
-    w = A Lambda_0 + v_n- >= 0,  Lambda_0 >= 0,  w . Lambda_0 = 0
-
-(small active-set enumeration), and the impulse and jump are
-
-    Lambda = (1 + e_k) Lambda_0,k,   Delta psi_dot = M^-1 J_C^T Lambda.
-
-For one contact this is Newton's law Delta psi_dot = -(1+e) M^-1 J^T (J M^-1 J^T)^-1 J psi_dot-
-(v_n+ = -e v_n-). With a common e the kinetic energy never increases (v+ = P(v-) - e (v- - P(v-)),
-P the M-orthogonal projection on the cone {J_C v >= 0}); with different e_k the rule is used
-if it does not increase the energy, otherwise the common e = min_k e_k is taken; if the
-rebound of one contact then drives another closed one in (v_n < 0), inelastic corrections
-(the same LCP at the new velocities, again energy decreasing) follow until none does.
+The constrained field: ``constrained``; event location on the stepper's dense output:
+``event_location``; the impact law and LCP: ``impact_law``; the event log: ``event_log``.
+This module holds the event-driven loop, the active-set logic and permanent contact.
 
 Accumulation of impacts -> permanent contact
 -------------------------------------------
@@ -57,414 +18,24 @@ the permanent contact is then early by at most tau / (1 - e) with tau = sqrt(8 s
 at its first impact when a_n < 0. The set that sticks is chosen by the acceleration LCP
 w = A lambda + (J a0 + Jdot psi_dot) >= 0, lambda >= 0, w . lambda = 0 over the closed contacts
 with zero normal velocity.
-
-Event log
----------
-``Event(t, contact, name, kind, vn_before, vn_after, impulse, grazing, t_accumulation, reaction)``:
-kind 'impact' (impulse [N s or N m s] = Lambda_k), 'stick' (start of permanent contact,
-reaction lambda_k at that instant, t_accumulation the estimated accumulation point),
-'detach' (lambda_k reached 0); grazing = |vn_before| <= ``graze_v``. A crossing that the
-step's samples cannot resolve (a flight shorter than the sample spacing, found as an unarmed
-gap below -pen_tol) is treated as an impact at the step start; after it the integrator
-restarts with a ``restart_step_s`` step. ``EventLog.write_csv`` writes the log.
 """
 
 from __future__ import annotations
 
-import csv
-import itertools
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from ._unrolled import rhs_into
 from .chain import Array
+from .constrained import constrained_rhs, gap, mass_matrix_p
+from . import dop853
 from .dynamics import ChainModel, base_size
-from .integrate import (
-    _A, _B, _C, _D, _E3, _E5, _NS, IntegrationError, Trajectory, _eval_dense, _stage_sum, dense_coefficients, error_norm, start_step, start_step_trial, step_factor,
-)
+from .event_location import EVENT_XTOL_S, event_segment
+from .event_log import Event, EventLog, EventRecord
+from .impact_law import _kinetic, impact_map, solve_lcp
+from .integrate import IntegrationError, Trajectory
 from .limiters import Contact, LimiterError, pack
-
-EVENT_XTOL_S = 1e-13
-NSUB = 8
-
-
-# --------------------------------------------------------------------------------------
-# compiled kernels
-# --------------------------------------------------------------------------------------
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _gap(G, k, n, y, J):
-    """(g, g_dot, Jdot psi_dot) of contact k at state y; J (n,) filled with dg/dpsi."""
-    nx = G[k, 2 * n]
-    ny = G[k, 2 * n + 1]
-    g = G[k, 2 * n + 2]
-    gd = 0.0
-    jd = 0.0
-    for i in range(n):
-        s = np.sin(y[i])
-        c = np.cos(y[i])
-        r = G[k, n + i]
-        a = G[k, i]
-        g += a * y[i] + r * (nx * s - ny * c)
-        ji = a + r * (nx * c + ny * s)
-        J[i] = ji
-        w = y[n + i]
-        gd += ji * w
-        jd += r * (-nx * s + ny * c) * w * w
-    return g, gd, jd
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _chol(A, n):
-    """In-place Cholesky factor L (lower triangle) of the SPD matrix A (n x n)."""
-    for j in range(n):
-        s = A[j, j]
-        for k in range(j):
-            s -= A[j, k] * A[j, k]
-        d = np.sqrt(s)
-        A[j, j] = d
-        for i in range(j + 1, n):
-            s = A[i, j]
-            for k in range(j):
-                s -= A[i, k] * A[j, k]
-            A[i, j] = s / d
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _chol_solve(L, n, b):
-    """Solve L L^T x = b in place."""
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i, k] * b[k]
-        b[i] = s / L[i, i]
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for k in range(i + 1, n):
-            s -= L[k, i] * b[k]
-        b[i] = s / L[i, i]
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _rhs_c(t, y, out, p, work, G, act, beta, lam):
-    """Constrained right-hand side (1)-(2); lam[:len(act)] receives lambda_S."""
-    rhs_into(t, y, out, p, work)
-    m = act.size
-    if m == 0:
-        return
-    n = int(p[0])
-    M = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            M[i, j] = p[1 + i * n + j] * np.cos(y[i] - y[j])
-    Jt = np.empty((n, m))
-    rv = np.empty(m)
-    J = np.empty(n)
-    for q in range(m):
-        g, gd, jd = _gap(G, act[q], n, y, J)
-        acc = 0.0
-        for i in range(n):
-            Jt[i, q] = J[i]
-            acc += J[i] * out[n + i]
-        rv[q] = -(acc + jd + 2.0 * beta * gd + beta * beta * g)
-    _chol(M, n)
-    Y = Jt.copy()
-    for q in range(m):
-        _chol_solve(M, n, Y[:, q])
-    A = np.empty((m, m))
-    for a in range(m):
-        for b in range(m):
-            s = 0.0
-            for i in range(n):
-                s += Jt[i, a] * Y[i, b]
-            A[a, b] = s
-    _chol(A, m)
-    lv = rv.copy()
-    _chol_solve(A, m, lv)
-    for q in range(m):
-        lam[q] = lv[q]
-    for i in range(n):
-        s = 0.0
-        for q in range(m):
-            s += Y[i, q] * lv[q]
-        out[n + i] += s
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _rk_step_c(t, y, h, Kst, ynew, ytmp, A, B, C, p, work, G, act, beta, lam):
-    for s in range(1, _NS):
-        _stage_sum(Kst, A[s], s, y, h, ytmp)
-        _rhs_c(t + C[s] * h, ytmp, Kst[s], p, work, G, act, beta, lam)
-    _stage_sum(Kst, B, _NS, y, h, ynew)
-    _rhs_c(t + h, ynew, Kst[_NS], p, work, G, act, beta, lam)
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _dense_c(t_old, h, y_old, y, Kst, F, ytmp, A, C, D, p, work, G, act, beta, lam):
-    for s in range(_NS + 1, 16):
-        _stage_sum(Kst, A[s], s, y_old, h, ytmp)
-        _rhs_c(t_old + C[s] * h, ytmp, Kst[s], p, work, G, act, beta, lam)
-    dense_coefficients(h, y_old, y, Kst, F, D)
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J):
-    """g of contact idx (is_gap) or lambda of active slot idx at theta th of the step."""
-    n = int(p[0])
-    _eval_dense(F, y_old, th, ys)
-    if is_gap:
-        g, gd, jd = _gap(G, idx, n, ys, J)
-        return g
-    _rhs_c(t + th * h, ys, out, p, work, G, act, beta, lam)
-    return lam[idx]
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _illinois(is_gap, idx, t, h, th_a, f_a, th_b, f_b, F, y_old, ys, out, p, work, G, act, beta, lam, J, xtol):
-    """Root of the event function in [th_a, th_b] (f_a > 0 >= f_b): the Illinois method."""
-    side = 0
-    for _ in range(200):
-        if (th_b - th_a) * h <= xtol:
-            break
-        th = (th_a * f_b - th_b * f_a) / (f_b - f_a)
-        if not (th_a < th < th_b):
-            th = 0.5 * (th_a + th_b)
-        f = _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J)
-        if f > 0.0:
-            th_a, f_a = th, f
-            if side == 1:
-                f_b *= 0.5
-            side = 1
-        else:
-            th_b, f_b = th, f
-            if side == -1:
-                f_a *= 0.5
-            side = -1
-    return th_b  # the first point on the far side: the event has happened
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C, E3, E5, D, p,
-                   G, watch, armed, act, beta, arm_tol, pen_tol, xtol):
-    """DOP853 from t0 to t1 or to the first event.
-
-    watch: indices of free contacts (gap crossings), armed: per watched contact, True once
-    g > arm_tol was seen; act: active contacts (reaction crossings).
-    Returns (y, t, h_next, i_out, n_fev, status, event_index, event_kind):
-    status 0 ok, 1 step underflow, 2 non-finite, 3 too many steps; event_kind 0 none (t = t1),
-    1 gap crossing of contact G[event_index], 2 reaction of act slot event_index reached 0,
-    3 watched contact found inside the obstacle without a resolvable crossing (at the step start).
-    """
-    n2 = y0.size
-    n = int(p[0])
-    work = np.empty(3 * n * n + 4 * n)
-    Kst = np.zeros((16, n2))
-    F = np.zeros((7, n2))
-    ytmp = np.empty(n2)
-    ynew = np.empty(n2)
-    ys = np.empty(n2)
-    tmp = np.empty(n2)
-    J = np.empty(n)
-    m_act = act.size
-    lam = np.zeros(max(m_act, 1))
-    lam_end = np.zeros(max(m_act, 1))
-    nw = watch.size
-    g0 = np.empty(nw)
-    gd0 = np.empty(nw)
-    g1 = np.empty(nw)
-    gd1 = np.empty(nw)
-    t = t0
-    y = y0.copy()
-    _rhs_c(t, y, Kst[0], p, work, G, act, beta, lam)
-    nfev = 1
-    for w in range(nw):
-        g0[w], gd0[w], _ = _gap(G, watch[w], n, y, J)
-    h = h0
-    if h <= 0.0:
-        h_, d1 = start_step_trial(y, Kst[0], rtol, atol)
-        for i in range(n2):
-            ytmp[i] = y[i] + h_ * Kst[0, i]
-        _rhs_c(t + h_, ytmp, Kst[1], p, work, G, act, beta, lam)
-        nfev += 1
-        h = start_step(y, Kst[0], Kst[1], h_, d1, rtol, atol)
-    n_eval = t_eval.size
-    while i_out < n_eval and t_eval[i_out] <= t0:
-        if t_eval[i_out] == t0:
-            out[i_out] = y
-        i_out += 1
-    steps = 0
-    fac = 1.0
-    while t < t1:
-        if steps >= max_steps:
-            return y, t, h, i_out, nfev, 3, -1, 0
-        steps += 1
-        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
-        if h < min_step:
-            return y, t, h, i_out, nfev, 1, -1, 0
-        last = False
-        if t + h >= t1:
-            h = t1 - t
-            last = True
-        while True:
-            _rk_step_c(t, y, h, Kst, ynew, ytmp, A, B, C, p, work, G, act, beta, lam)
-            nfev += _NS
-            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, E3, E5)
-            fac = step_factor(err)
-            if err < 1.0:
-                break
-            h *= fac
-            last = False
-            if h < min_step:
-                return y, t, h, i_out, nfev, (1 if finite else 2), -1, 0
-        t_new = t1 if last else t + h
-        for q in range(m_act):
-            lam_end[q] = lam[q]
-        # ---- event checks at the step's end
-        need = False
-        for w in range(nw):
-            g1[w], gd1[w], _ = _gap(G, watch[w], n, ynew, J)
-            if g1[w] < 0.0:
-                need = True
-            elif gd0[w] < 0.0 and gd1[w] > 0.0 and min(g0[w], g1[w]) < h * max(-gd0[w], gd1[w]):
-                need = True
-        for q in range(m_act):
-            if lam_end[q] < 0.0:
-                need = True
-        dense_done = False
-        if need:
-            _dense_c(t, h, y, ynew, Kst, F, ytmp, A, C, D, p, work, G, act, beta, lam)
-            nfev += 3
-            dense_done = True
-            best_th = 2.0
-            best_idx = -1
-            best_kind = 0
-            # gap crossings: first sample interval with a sign change, per contact
-            for w in range(nw):
-                k = watch[w]
-                th_prev = 0.0
-                f_prev = g0[w]
-                arm = armed[w] or g0[w] > arm_tol
-                for s in range(1, NSUB + 1):
-                    th = s / NSUB
-                    if s == NSUB:
-                        f = g1[w]
-                    else:
-                        f = _event_value(True, k, t, h, th, F, y, ys, tmp, p, work, G, act, beta, lam, J)
-                    if f > arm_tol:
-                        arm = True
-                    if arm and f_prev > 0.0 and f <= 0.0:
-                        if th_prev < best_th:
-                            r = _illinois(True, k, t, h, th_prev, f_prev, th, f, F, y, ys, tmp, p, work, G,
-                                          act, beta, lam, J, xtol)
-                            if r < best_th:
-                                best_th, best_idx, best_kind = r, k, 1
-                        break
-                    th_prev = th
-                    f_prev = f
-                else:
-                    if not arm and g1[w] < -pen_tol and best_kind == 0:
-                        best_th, best_idx, best_kind = 0.0, k, 3
-                if arm:
-                    armed[w] = True
-            for q in range(m_act):
-                if lam_end[q] >= 0.0:
-                    continue
-                th_prev = 0.0
-                f_prev = 1.0  # lambda > 0 at the step start (an active contact)
-                for s in range(1, NSUB + 1):
-                    th = s / NSUB
-                    f = _event_value(False, q, t, h, th, F, y, ys, tmp, p, work, G, act, beta, lam, J)
-                    nfev += 1
-                    if f <= 0.0:
-                        if th_prev < best_th:
-                            if s == 1:
-                                f_prev = _event_value(False, q, t, h, 0.0, F, y, ys, tmp, p, work, G, act,
-                                                      beta, lam, J)
-                                if f_prev <= 0.0:
-                                    f_prev = 1e-300
-                            r = _illinois(False, q, t, h, th_prev, f_prev, th, f, F, y, ys, tmp, p, work, G,
-                                          act, beta, lam, J, xtol)
-                            if r < best_th:
-                                best_th, best_idx, best_kind = r, q, 2
-                        break
-                    th_prev = th
-                    f_prev = f
-            if best_kind != 0:
-                t_ev = t + best_th * h
-                if best_kind == 3:
-                    t_ev = t
-                    ys[:] = y
-                else:
-                    _eval_dense(F, y, best_th, ys)
-                while i_out < n_eval and t_eval[i_out] <= t_ev:
-                    _eval_dense(F, y, (t_eval[i_out] - t) / h, out[i_out])
-                    i_out += 1
-                return ys.copy(), t_ev, h, i_out, nfev, 0, best_idx, best_kind
-        for w in range(nw):
-            if g1[w] > arm_tol:
-                armed[w] = True
-            g0[w] = g1[w]
-            gd0[w] = gd1[w]
-        if i_out < n_eval and t_eval[i_out] <= t_new:
-            if not dense_done:
-                _dense_c(t, h, y, ynew, Kst, F, ytmp, A, C, D, p, work, G, act, beta, lam)
-                nfev += 3
-            while i_out < n_eval and t_eval[i_out] <= t_new:
-                _eval_dense(F, y, (t_eval[i_out] - t) / h, out[i_out])
-                i_out += 1
-        h_used = h
-        t = t_new
-        y[:] = ynew
-        Kst[0, :] = Kst[_NS, :]
-        h = h_used * fac
-    return y, t, h, i_out, nfev, 0, -1, 0
-
-
-# --------------------------------------------------------------------------------------
-# impact law and active sets (Python, small)
-# --------------------------------------------------------------------------------------
-
-
-def mass_matrix_p(p: Array, psi: Array) -> Array:
-    n = int(p[0])
-    K = p[1:1 + n * n].reshape(n, n)
-    return K * np.cos(psi[:n, None] - psi[None, :n])
-
-
-def solve_lcp(A: Array, b: Array) -> Array:
-    """x >= 0 with w = A x + b >= 0, x . w = 0 (A symmetric positive semi-definite, small):
-    enumeration of the support, smallest supports first; projected Gauss-Seidel fallback."""
-    m = b.size
-    if m == 0:
-        return np.zeros(0)
-    scale = max(float(np.abs(A).max()), 1e-300)
-    tol_w = 1e-12 * max(float(np.abs(b).max()), 1e-300)
-    if np.all(b >= -tol_w):
-        return np.zeros(m)
-    for size in range(1, m + 1):
-        for S in itertools.combinations(range(m), size):
-            S = list(S)
-            As = A[np.ix_(S, S)]
-            if np.linalg.cond(As) > 1e12:
-                continue
-            xs = np.linalg.solve(As, -b[S])
-            if np.any(xs < -1e-14 * max(1.0, np.abs(xs).max())):
-                continue
-            x = np.zeros(m)
-            x[S] = np.maximum(xs, 0.0)
-            w = A @ x + b
-            if np.all(w >= -1e-10 * max(scale * np.abs(x).max(), np.abs(b).max())):
-                return x
-    x = np.zeros(m)  # projected Gauss-Seidel
-    for _ in range(10000):
-        for i in range(m):
-            if A[i, i] > 0:
-                x[i] = max(0.0, x[i] - (A[i] @ x + b[i]) / A[i, i])
-    return x
 
 
 class EventIntegrationError(IntegrationError):
@@ -474,88 +45,6 @@ class EventIntegrationError(IntegrationError):
     def __init__(self, message: str, partial: Trajectory | None = None, events: "EventLog | None" = None) -> None:
         super().__init__(message, partial)
         self.events = events
-
-
-@dataclass
-class Event:
-    """One entry of the event log (see the module docstring); velocities along +J [unit/s]."""
-
-    t: float
-    contact: int
-    name: str
-    kind: str
-    vn_before: float
-    vn_after: float
-    impulse: float = 0.0
-    grazing: bool = False
-    t_accumulation: float = float("nan")
-    reaction: float = float("nan")
-
-
-@dataclass
-class EventLog:
-    events: list[Event] = field(default_factory=list)
-    contact_names: list[str] = field(default_factory=list)
-
-    def of_kind(self, kind: str) -> list[Event]:
-        return [e for e in self.events if e.kind == kind]
-
-    @property
-    def impacts(self) -> list[Event]:
-        return self.of_kind("impact")
-
-    def sliding_intervals(self, t_end: float) -> list[tuple[int, float, float]]:
-        """(contact, t_stick, t_detach or t_end) for every stretch of permanent contact."""
-        open_: dict[int, float] = {}
-        out = []
-        for e in self.events:
-            if e.kind == "stick":
-                open_.setdefault(e.contact, e.t)
-            elif e.kind == "detach" and e.contact in open_:
-                out.append((e.contact, open_.pop(e.contact), e.t))
-        out += [(k, t0, t_end) for k, t0 in open_.items()]
-        return sorted(out, key=lambda r: r[1])
-
-    def active_mask(self, t: Array, t_end: float | None = None) -> Array:
-        """(len(t), n_contacts) bool: contact in permanent contact at the sample times."""
-        t = np.asarray(t, float)
-        mask = np.zeros((t.size, len(self.contact_names)), bool)
-        for k, a, b in self.sliding_intervals(float(t[-1]) if t_end is None else t_end):
-            mask[(t >= a) & (t <= b), k] = True
-        return mask
-
-    FIELDS = ("t_s", "contact", "name", "kind", "vn_before", "vn_after", "impulse", "grazing",
-              "t_accumulation_s", "reaction")
-
-    def write_csv(self, path: str | Path) -> Path:
-        path = Path(path)
-        with open(path, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(self.FIELDS)
-            for e in self.events:
-                w.writerow([repr(e.t), e.contact, e.name, e.kind, repr(e.vn_before), repr(e.vn_after),
-                            repr(e.impulse), int(e.grazing), repr(e.t_accumulation), repr(e.reaction)])
-        return path
-
-
-@dataclass
-class EventRecord:
-    """The states around one event (``integrate_events(..., record=[...])``): what a
-    tangent-space (saltation) computation needs. kind 'start' (the initial settle),
-    'impact', 'unresolved' (an impact at a step start after an unresolvable short flight)
-    or 'detach'; trigger: the contact whose gap (or reaction) crossed zero; support: the
-    contacts that took a positive impulse; torque_nm: the piecewise-constant link-1 torque
-    of the forcing segment (0 for a sine forcing, which the packed vector carries)."""
-
-    t: float
-    kind: str
-    trigger: int
-    y_minus: Array
-    y_plus: Array
-    active_minus: tuple[int, ...]
-    active_plus: tuple[int, ...]
-    support: tuple[int, ...]
-    torque_nm: float
 
 
 @dataclass
@@ -592,35 +81,8 @@ class _Chain:
 
     def gjd(self, k: int, y: Array) -> tuple[float, float, float, Array]:
         J = np.empty(self.n)
-        g, gd, jd = _gap(self.G, k, self.n, y, J)
+        g, gd, jd = gap(self.G, k, self.n, y, J)
         return g, gd, jd, J
-
-
-def _kinetic(M: Array, v: Array) -> float:
-    return 0.5 * float(v @ M @ v)
-
-
-def impact_map(M: Array, Jc: Array, v: Array, e: Array) -> tuple[Array, Array]:
-    """Generalised Newton impact (module docstring): (v+, Lambda) for closed contacts Jc (m, n)."""
-    Minv_Jt = np.linalg.solve(M, Jc.T)
-    A = Jc @ Minv_Jt
-    L0 = solve_lcp(A, Jc @ v)
-    L = (1.0 + e) * L0
-    vp = v + Minv_Jt @ L
-    if _kinetic(M, vp) > _kinetic(M, v) * (1 + 1e-13) + 1e-300:
-        L = (1.0 + float(np.min(e))) * L0
-        vp = v + Minv_Jt @ L
-    # different e_k: the rebound of one contact may drive another one in; an inelastic
-    # correction (a further projection, energy decreasing) removes that
-    scale = 1e-12 * max(float(np.abs(Jc @ v).max()), 1e-300)
-    for _ in range(10):
-        vn = Jc @ vp
-        if vn.min() >= -scale:
-            break
-        dL = solve_lcp(A, vn)
-        L = L + dL
-        vp = vp + Minv_Jt @ dL
-    return vp, L
 
 
 def integrate_events(
@@ -688,8 +150,8 @@ def integrate_events(
             watch = np.array([k for k in range(m) if k not in active], dtype=np.int64)
             armed = np.array([ch.gjd(k, y)[0] > s.arm_tol for k in watch], dtype=np.bool_)
             act = np.array(active, dtype=np.int64)
-            y_new, t_ev, h_next, i_out, nf, status, idx, kind = _event_segment(
-                t, float(b), y, h, rtol, atol, t_eval, out, i_out, max_steps, _A, _B, _C, _E3, _E5, _D, p,
+            y_new, t_ev, h_next, i_out, nf, status, idx, kind = event_segment(
+                t, float(b), y, h, rtol, atol, t_eval, out, i_out, max_steps, dop853.A, dop853.B, dop853.C, dop853.E3, dop853.E5, dop853.D, p,
                 G, watch, armed, act, s.baumgarte_per_s, s.arm_tol, s.pen_tol, s.xtol_s,
             )
             nfev += nf
@@ -863,7 +325,7 @@ def contact_reactions(model: ChainModel, contacts: list[Contact], traj: Trajecto
             continue
         p = model.packed(model.forcing.segment_value(t, t))
         lam = np.zeros(act.size)
-        _rhs_c(float(t), np.ascontiguousarray(traj.x[i]), np.empty(traj.x.shape[1]), p,
+        constrained_rhs(float(t), np.ascontiguousarray(traj.x[i]), np.empty(traj.x.shape[1]), p,
                np.empty(3 * n * n + 4 * n), G, act, s.baumgarte_per_s, lam)
         out[i, act] = lam
     return out
@@ -875,5 +337,5 @@ def kinetic_energy_jump(model: ChainModel, psi: Array, v_minus: Array, v_plus: A
     return _kinetic(M, v_plus) - _kinetic(M, v_minus)
 
 
-__all__ = ["Event", "EventIntegrationError", "EventLog", "EventRecord", "EventSettings", "contact_reactions", "impact_map", "integrate_events",
-           "kinetic_energy_jump", "solve_lcp"]
+__all__ = ["Event", "EventIntegrationError", "EventLog", "EventRecord", "EventSettings", "contact_reactions", "impact_map",
+           "integrate_events", "kinetic_energy_jump", "mass_matrix_p", "solve_lcp"]

@@ -17,24 +17,11 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
-from scipy.integrate._ivp import dop853_coefficients as _dop
-
-from .chain import Array
 from ._unrolled import rhs_into
+from .chain import Array
+from .dop853 import (A, B, C, D, E3, E5, N_STAGES, dense_coefficients, error_norm, eval_dense, stage_sum, start_step,
+                     start_step_trial, step_factor)
 from .dynamics import ChainModel, base_size
-
-_NS = _dop.N_STAGES  # 12
-_A = np.ascontiguousarray(_dop.A, dtype=float)
-_B = np.ascontiguousarray(_dop.B, dtype=float)
-_C = np.ascontiguousarray(_dop.C, dtype=float)
-_E3 = np.ascontiguousarray(_dop.E3, dtype=float)
-_E5 = np.ascontiguousarray(_dop.E5, dtype=float)
-_D = np.ascontiguousarray(_dop.D, dtype=float)
-
-SAFETY = 0.9
-MIN_FACTOR = 0.2
-MAX_FACTOR = 10.0
-
 
 class IntegrationError(RuntimeError):
     """The integration failed (step size underflow, non-finite state, too many steps).
@@ -49,132 +36,22 @@ class IntegrationError(RuntimeError):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _stage_sum(Kst, coef, s, y, h, out):
-    """out = y + h sum_{j<s} coef[j] K_j."""
-    n2 = y.size
-    for i in range(n2):
-        acc = 0.0
-        for j in range(s):
-            acc += coef[j] * Kst[j, i]
-        out[i] = y[i] + h * acc
-
-
-@nb.njit(cache=True, error_model="numpy")
 def _rk_step(t, y, h, Kst, ynew, ytmp, A, B, C, p, work):
     """One DOP853 step from (t, y) with Kst[0] = f(t, y); fills Kst[1..12] and ynew."""
-    for s in range(1, _NS):
-        _stage_sum(Kst, A[s], s, y, h, ytmp)
+    for s in range(1, N_STAGES):
+        stage_sum(Kst, A[s], s, y, h, ytmp)
         rhs_into(t + C[s] * h, ytmp, Kst[s], p, work)
-    _stage_sum(Kst, B, _NS, y, h, ynew)
-    rhs_into(t + h, ynew, Kst[_NS], p, work)
+    stage_sum(Kst, B, N_STAGES, y, h, ynew)
+    rhs_into(t + h, ynew, Kst[N_STAGES], p, work)
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _dense(t_old, h, y_old, y, Kst, F, ytmp, A, C, D, p, work):
     """Fill the extra stages and the 7 x n interpolation coefficients F of the last step."""
-    for s in range(_NS + 1, 16):
-        _stage_sum(Kst, A[s], s, y_old, h, ytmp)
+    for s in range(N_STAGES + 1, 16):
+        stage_sum(Kst, A[s], s, y_old, h, ytmp)
         rhs_into(t_old + C[s] * h, ytmp, Kst[s], p, work)
     dense_coefficients(h, y_old, y, Kst, F, D)
-
-
-@nb.njit(cache=True, error_model="numpy")
-def dense_coefficients(h, y_old, y, Kst, F, D):
-    """The 7 x n interpolation coefficients F of a step from its 16 stages (Hairer's DOP853)."""
-    n2 = y.size
-    for i in range(n2):
-        dy = y[i] - y_old[i]
-        F[0, i] = dy
-        F[1, i] = h * Kst[0, i] - dy
-        F[2, i] = 2.0 * dy - h * (Kst[_NS, i] + Kst[0, i])
-    for r in range(4):
-        for i in range(n2):
-            acc = 0.0
-            for j in range(16):
-                acc += D[r, j] * Kst[j, i]
-            F[3 + r, i] = h * acc
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _eval_dense(F, y_old, x, out):
-    for i in range(y_old.size):
-        v = 0.0
-        for k in range(7):
-            v += F[6 - k, i]
-            if k % 2 == 0:
-                v *= x
-            else:
-                v *= 1.0 - x
-        out[i] = v + y_old[i]
-
-
-@nb.njit(cache=True, error_model="numpy")
-def start_step_trial(y, f0, rtol, atol):
-    """First half of Hairer's starting-step heuristic: a trial step h_ from |y| and |f(y)|
-    (weighted RMS norms d0, d1); returns (h_, d1). Evaluate f at y + h_ f0, then call start_step."""
-    n2 = y.size
-    d0 = 0.0
-    d1 = 0.0
-    for i in range(n2):
-        sc = atol + abs(y[i]) * rtol
-        d0 += (y[i] / sc) ** 2
-        d1 += (f0[i] / sc) ** 2
-    d0 = np.sqrt(d0 / n2)
-    d1 = np.sqrt(d1 / n2)
-    h_ = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
-    return h_, d1
-
-
-@nb.njit(cache=True, error_model="numpy")
-def start_step(y, f0, f1, h_, d1, rtol, atol):
-    """Second half: h = min(100 h_, (0.01 / max(d1, d2))^(1/8)), d2 ~ |f'| from f1 = f(y + h_ f0)."""
-    n2 = y.size
-    d2 = 0.0
-    for i in range(n2):
-        sc = atol + abs(y[i]) * rtol
-        d2 += ((f1[i] - f0[i]) / sc) ** 2
-    d2 = np.sqrt(d2 / n2) / h_
-    if d1 <= 1e-15 and d2 <= 1e-15:
-        h1 = max(1e-6, h_ * 1e-3)
-    else:
-        h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
-    return min(100.0 * h_, h1)
-
-
-@nb.njit(cache=True, error_model="numpy")
-def error_norm(Kst, y, ynew, h, rtol, atol, E3, E5):
-    """DOP853's error measure of a step (Hairer's 5th/3rd-order blend): (err, finite);
-    err < 1 accepts the step, err = inf if the new state is not finite."""
-    n2 = y.size
-    e5n = 0.0
-    e3n = 0.0
-    finite = True
-    for i in range(n2):
-        e5 = 0.0
-        e3 = 0.0
-        for j in range(_NS + 1):
-            e5 += E5[j] * Kst[j, i]
-            e3 += E3[j] * Kst[j, i]
-        sc = atol + max(abs(y[i]), abs(ynew[i])) * rtol
-        e5n += (e5 / sc) ** 2
-        e3n += (e3 / sc) ** 2
-        if not np.isfinite(ynew[i]):
-            finite = False
-    if not finite:
-        return np.inf, False
-    if e5n == 0.0 and e3n == 0.0:
-        return 0.0, True
-    return h * e5n / np.sqrt((e5n + 0.01 * e3n) * n2), True
-
-
-@nb.njit(cache=True, error_model="numpy")
-def step_factor(err):
-    """The next step size over this one: 0.9 err^(-1/8), clipped to [0.2, 10]."""
-    if err == 0.0:
-        return MAX_FACTOR
-    if not np.isfinite(err):
-        return MIN_FACTOR
-    return min(MAX_FACTOR, max(MIN_FACTOR, SAFETY * err ** (-1.0 / 8.0)))
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -223,7 +100,7 @@ def _segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C,
             last = True
         while True:
             _rk_step(t, y, h, Kst, ynew, ytmp, A, B, C, p, work)
-            nfev += _NS
+            nfev += N_STAGES
             err, finite = error_norm(Kst, y, ynew, h, rtol, atol, E3, E5)
             fac = step_factor(err)
             if err < 1.0:
@@ -237,12 +114,12 @@ def _segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C,
             _dense(t, h, y, ynew, Kst, F, ytmp, A, C, D, p, work)
             nfev += 3
             while i_out < n_eval and t_eval[i_out] <= t_new:
-                _eval_dense(F, y, (t_eval[i_out] - t) / h, out[i_out])
+                eval_dense(F, y, (t_eval[i_out] - t) / h, out[i_out])
                 i_out += 1
         h_used = h
         t = t_new
         y[:] = ynew
-        Kst[0, :] = Kst[_NS, :]
+        Kst[0, :] = Kst[N_STAGES, :]
         h = h_used * fac
     return y, h, i_out, nfev, 0
 
@@ -327,7 +204,7 @@ def integrate(
     p = model.packed(0.0)
     i_tau = base_size(model.n_links) - 4  # the tau_const slot of p
     _, i_out, nfev, status, k = _segments(cuts, taus, x0, rtol, atol, t_eval, out, max_steps,
-                                          _A, _B, _C, _E3, _E5, _D, p, i_tau)
+                                          A, B, C, E3, E5, D, p, i_tau)
     if status != 0:
         why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
         raise IntegrationError(f"integration failed at t = {cuts[k]:.6g}..{cuts[k + 1]:.6g} s: {why}",

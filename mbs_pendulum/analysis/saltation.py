@@ -38,7 +38,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from analytic.events import EventRecord, _gap, _rhs_c, mass_matrix_p
+from analytic.constrained import constrained_rhs, gap, mass_matrix_p
+from analytic.event_log import EventRecord
 
 from .variational import torque_index
 
@@ -61,7 +62,7 @@ def _jacobians(p: np.ndarray, G: np.ndarray, idx, psi: np.ndarray) -> np.ndarray
     J = np.empty(n)
     rows = []
     for k in idx:
-        _gap(G, int(k), n, y, J)
+        gap(G, int(k), n, y, J)
         rows.append(J.copy())
     return np.array(rows).reshape(len(rows), n)
 
@@ -88,7 +89,7 @@ def _field(p: np.ndarray, G: np.ndarray, t: float, y: np.ndarray, active, beta: 
     n = int(p[0])
     out = np.empty(2 * n)
     act = np.array(sorted(active), dtype=np.int64)
-    _rhs_c(float(t), np.ascontiguousarray(y[:2 * n]), out, p, np.empty(3 * n * n + 4 * n), G, act, beta,
+    constrained_rhs(float(t), np.ascontiguousarray(y[:2 * n]), out, p, np.empty(3 * n * n + 4 * n), G, act, beta,
            np.zeros(max(act.size, 1)))
     return out
 

@@ -44,7 +44,7 @@ import numba as nb
 import numpy as np
 
 from analytic.dynamics import ChainModel, base_size, chain_jacobian
-from analytic.events import _rhs_c
+from analytic.constrained import constrained_rhs
 
 #: relative central-difference step of the constrained field's Jacobian
 FD_STEP = 1e-6
@@ -68,15 +68,15 @@ def _differenced_jacobian(t, x, p, work, G, act, beta, J, ft):
         hj = FD_STEP * max(1.0, abs(x[j]) if j < n2 else abs(t))
         if j < n2:
             xp[j] = x[j] + hj
-            _rhs_c(t, xp, fp, p, work, G, act, beta, lam)
+            constrained_rhs(t, xp, fp, p, work, G, act, beta, lam)
             xp[j] = x[j] - hj
-            _rhs_c(t, xp, fm, p, work, G, act, beta, lam)
+            constrained_rhs(t, xp, fm, p, work, G, act, beta, lam)
             xp[j] = x[j]
             for i in range(n2):
                 J[i, j] = (fp[i] - fm[i]) / (2.0 * hj)
         else:
-            _rhs_c(t + hj, xp, fp, p, work, G, act, beta, lam)
-            _rhs_c(t - hj, xp, fm, p, work, G, act, beta, lam)
+            constrained_rhs(t + hj, xp, fp, p, work, G, act, beta, lam)
+            constrained_rhs(t - hj, xp, fm, p, work, G, act, beta, lam)
             for i in range(n2):
                 ft[i] = (fp[i] - fm[i]) / (2.0 * hj)
 
@@ -86,7 +86,7 @@ def _aug_deriv(t, x, Phi, p, work, dx, dPhi, n2, d, G, act, beta):
     """dx = f(t, x) (constrained by the active set act); dPhi = A Phi with
     A = [[J, f_t], [0, 0]]; returns tr J."""
     lam = np.zeros(max(act.size, 1))
-    _rhs_c(t, x, dx, p, work, G, act, beta, lam)
+    constrained_rhs(t, x, dx, p, work, G, act, beta, lam)
     nn = int(p[0])
     if act.size > 0 or p[1 + nn * nn + 4 * nn + 4] != 0.0:  # sliding, or optional effects on
         J = np.empty((n2, n2))
@@ -160,9 +160,9 @@ def _switch_saltation(t, x, Phi, p, work, i_tau, tau_old, tau_new, G, act, beta)
     fp = np.empty(n2)
     lam = np.zeros(max(act.size, 1))
     p[i_tau] = tau_old
-    _rhs_c(t, x, fm, p, work, G, act, beta, lam)
+    constrained_rhs(t, x, fm, p, work, G, act, beta, lam)
     p[i_tau] = tau_new
-    _rhs_c(t, x, fp, p, work, G, act, beta, lam)
+    constrained_rhs(t, x, fp, p, work, G, act, beta, lam)
     if d > n2:
         for i in range(n2):
             for k in range(d):

@@ -1,0 +1,153 @@
+"""The constrained field of a chain with active contacts (compiled).
+
+Modes
+-----
+The contacts of ``analytic.limiters`` (gaps g_k(psi) >= 0, Jacobians J_k, velocity terms
+Jdot_k psi_dot) are either FREE (watched for g_k crossing zero downwards) or ACTIVE
+(permanent contact: the trajectory slides on g_k = 0). With the active set S,
+
+    M psi_ddot = f(t, psi, psi_dot) + J_S^T lambda_S                          (1)
+    J_S psi_ddot + Jdot_S psi_dot = -2 beta g_S_dot - beta^2 g_S                (2)
+
+    lambda_S = -(J_S M^-1 J_S^T)^-1 (J_S a0 + Jdot_S psi_dot + 2 beta g_S_dot + beta^2 g_S),
+    a0 = M^-1 f  (the unconstrained acceleration of ``analytic.dynamics``).
+
+lambda_k >= 0 is the obstacle's reaction [N for a point contact, N m for an angle stop],
+pushing along +J_k^T (the side where g grows); beta [1/s] is a small Baumgarte term that
+only acts on drift (g_S and g_S_dot are zero on the exact solution). A contact DETACHES
+when its lambda crosses zero downwards.
+
+Kernels: ``gap`` (g, g_dot and Jdot psi_dot of one contact), ``constrained_rhs`` (the
+right-hand side (1)-(2) with the reactions lambda_S), one DOP853 step and its dense output
+over that field (``constrained_step``, ``constrained_dense``, the core of ``dop853``).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from ._unrolled import rhs_into
+from .chain import Array
+from .dop853 import N_STAGES, dense_coefficients, stage_sum
+
+
+@nb.njit(cache=True, error_model="numpy")
+def gap(G, k, n, y, J):
+    """(g, g_dot, Jdot psi_dot) of contact k at state y; J (n,) filled with dg/dpsi."""
+    nx = G[k, 2 * n]
+    ny = G[k, 2 * n + 1]
+    g = G[k, 2 * n + 2]
+    gd = 0.0
+    jd = 0.0
+    for i in range(n):
+        s = np.sin(y[i])
+        c = np.cos(y[i])
+        r = G[k, n + i]
+        a = G[k, i]
+        g += a * y[i] + r * (nx * s - ny * c)
+        ji = a + r * (nx * c + ny * s)
+        J[i] = ji
+        w = y[n + i]
+        gd += ji * w
+        jd += r * (-nx * s + ny * c) * w * w
+    return g, gd, jd
+
+
+@nb.njit(cache=True, error_model="numpy")
+def chol(A, n):
+    """In-place Cholesky factor L (lower triangle) of the SPD matrix A (n x n)."""
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= A[j, k] * A[j, k]
+        d = np.sqrt(s)
+        A[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= A[i, k] * A[j, k]
+            A[i, j] = s / d
+
+
+@nb.njit(cache=True, error_model="numpy")
+def chol_solve(L, n, b):
+    """Solve L L^T x = b in place."""
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * b[k]
+        b[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * b[k]
+        b[i] = s / L[i, i]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def constrained_rhs(t, y, out, p, work, G, act, beta, lam):
+    """Constrained right-hand side (1)-(2); lam[:len(act)] receives lambda_S."""
+    rhs_into(t, y, out, p, work)
+    m = act.size
+    if m == 0:
+        return
+    n = int(p[0])
+    M = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = p[1 + i * n + j] * np.cos(y[i] - y[j])
+    Jt = np.empty((n, m))
+    rv = np.empty(m)
+    J = np.empty(n)
+    for q in range(m):
+        g, gd, jd = gap(G, act[q], n, y, J)
+        acc = 0.0
+        for i in range(n):
+            Jt[i, q] = J[i]
+            acc += J[i] * out[n + i]
+        rv[q] = -(acc + jd + 2.0 * beta * gd + beta * beta * g)
+    chol(M, n)
+    Y = Jt.copy()
+    for q in range(m):
+        chol_solve(M, n, Y[:, q])
+    A = np.empty((m, m))
+    for a in range(m):
+        for b in range(m):
+            s = 0.0
+            for i in range(n):
+                s += Jt[i, a] * Y[i, b]
+            A[a, b] = s
+    chol(A, m)
+    lv = rv.copy()
+    chol_solve(A, m, lv)
+    for q in range(m):
+        lam[q] = lv[q]
+    for i in range(n):
+        s = 0.0
+        for q in range(m):
+            s += Y[i, q] * lv[q]
+        out[n + i] += s
+
+
+@nb.njit(cache=True, error_model="numpy")
+def constrained_step(t, y, h, Kst, ynew, ytmp, A, B, C, p, work, G, act, beta, lam):
+    for s in range(1, N_STAGES):
+        stage_sum(Kst, A[s], s, y, h, ytmp)
+        constrained_rhs(t + C[s] * h, ytmp, Kst[s], p, work, G, act, beta, lam)
+    stage_sum(Kst, B, N_STAGES, y, h, ynew)
+    constrained_rhs(t + h, ynew, Kst[N_STAGES], p, work, G, act, beta, lam)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def constrained_dense(t_old, h, y_old, y, Kst, F, ytmp, A, C, D, p, work, G, act, beta, lam):
+    for s in range(N_STAGES + 1, 16):
+        stage_sum(Kst, A[s], s, y_old, h, ytmp)
+        constrained_rhs(t_old + C[s] * h, ytmp, Kst[s], p, work, G, act, beta, lam)
+    dense_coefficients(h, y_old, y, Kst, F, D)
+
+
+def mass_matrix_p(p: Array, psi: Array) -> Array:
+    n = int(p[0])
+    K = p[1:1 + n * n].reshape(n, n)
+    return K * np.cos(psi[:n, None] - psi[None, :n])

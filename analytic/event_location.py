@@ -1,0 +1,233 @@
+"""Event location layered over the DOP853 stepper's dense output.
+
+Smooth segments are integrated by a compiled DOP853 (the tableau, step control and 7th
+order dense output of ``analytic.integrate``, with the constrained right-hand side (1)-(2)).
+After every accepted step the free gaps and the active reactions are checked at the step's
+end (and, where g might dip below zero and come back inside the step, at 8 points of the
+dense output); a sign change is located on the dense output by the Illinois method to
+|dt| <= ``EVENT_XTOL_S`` (~1e-13 s).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from .constrained import constrained_dense, constrained_rhs, constrained_step, gap
+from .dop853 import N_STAGES, error_norm, eval_dense, start_step, start_step_trial, step_factor
+
+EVENT_XTOL_S = 1e-13
+NSUB = 8
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J):
+    """g of contact idx (is_gap) or lambda of active slot idx at theta th of the step."""
+    n = int(p[0])
+    eval_dense(F, y_old, th, ys)
+    if is_gap:
+        g, gd, jd = gap(G, idx, n, ys, J)
+        return g
+    constrained_rhs(t + th * h, ys, out, p, work, G, act, beta, lam)
+    return lam[idx]
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _illinois(is_gap, idx, t, h, th_a, f_a, th_b, f_b, F, y_old, ys, out, p, work, G, act, beta, lam, J, xtol):
+    """Root of the event function in [th_a, th_b] (f_a > 0 >= f_b): the Illinois method."""
+    side = 0
+    for _ in range(200):
+        if (th_b - th_a) * h <= xtol:
+            break
+        th = (th_a * f_b - th_b * f_a) / (f_b - f_a)
+        if not (th_a < th < th_b):
+            th = 0.5 * (th_a + th_b)
+        f = _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J)
+        if f > 0.0:
+            th_a, f_a = th, f
+            if side == 1:
+                f_b *= 0.5
+            side = 1
+        else:
+            th_b, f_b = th, f
+            if side == -1:
+                f_a *= 0.5
+            side = -1
+    return th_b  # the first point on the far side: the event has happened
+
+
+@nb.njit(cache=True, error_model="numpy")
+def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, B, C, E3, E5, D, p,
+                   G, watch, armed, act, beta, arm_tol, pen_tol, xtol):
+    """DOP853 from t0 to t1 or to the first event.
+
+    watch: indices of free contacts (gap crossings), armed: per watched contact, True once
+    g > arm_tol was seen; act: active contacts (reaction crossings).
+    Returns (y, t, h_next, i_out, n_fev, status, event_index, event_kind):
+    status 0 ok, 1 step underflow, 2 non-finite, 3 too many steps; event_kind 0 none (t = t1),
+    1 gap crossing of contact G[event_index], 2 reaction of act slot event_index reached 0,
+    3 watched contact found inside the obstacle without a resolvable crossing (at the step start).
+    """
+    n2 = y0.size
+    n = int(p[0])
+    work = np.empty(3 * n * n + 4 * n)
+    Kst = np.zeros((16, n2))
+    F = np.zeros((7, n2))
+    ytmp = np.empty(n2)
+    ynew = np.empty(n2)
+    ys = np.empty(n2)
+    tmp = np.empty(n2)
+    J = np.empty(n)
+    m_act = act.size
+    lam = np.zeros(max(m_act, 1))
+    lam_end = np.zeros(max(m_act, 1))
+    nw = watch.size
+    g0 = np.empty(nw)
+    gd0 = np.empty(nw)
+    g1 = np.empty(nw)
+    gd1 = np.empty(nw)
+    t = t0
+    y = y0.copy()
+    constrained_rhs(t, y, Kst[0], p, work, G, act, beta, lam)
+    nfev = 1
+    for w in range(nw):
+        g0[w], gd0[w], _ = gap(G, watch[w], n, y, J)
+    h = h0
+    if h <= 0.0:
+        h_, d1 = start_step_trial(y, Kst[0], rtol, atol)
+        for i in range(n2):
+            ytmp[i] = y[i] + h_ * Kst[0, i]
+        constrained_rhs(t + h_, ytmp, Kst[1], p, work, G, act, beta, lam)
+        nfev += 1
+        h = start_step(y, Kst[0], Kst[1], h_, d1, rtol, atol)
+    n_eval = t_eval.size
+    while i_out < n_eval and t_eval[i_out] <= t0:
+        if t_eval[i_out] == t0:
+            out[i_out] = y
+        i_out += 1
+    steps = 0
+    fac = 1.0
+    while t < t1:
+        if steps >= max_steps:
+            return y, t, h, i_out, nfev, 3, -1, 0
+        steps += 1
+        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+        if h < min_step:
+            return y, t, h, i_out, nfev, 1, -1, 0
+        last = False
+        if t + h >= t1:
+            h = t1 - t
+            last = True
+        while True:
+            constrained_step(t, y, h, Kst, ynew, ytmp, A, B, C, p, work, G, act, beta, lam)
+            nfev += N_STAGES
+            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, E3, E5)
+            fac = step_factor(err)
+            if err < 1.0:
+                break
+            h *= fac
+            last = False
+            if h < min_step:
+                return y, t, h, i_out, nfev, (1 if finite else 2), -1, 0
+        t_new = t1 if last else t + h
+        for q in range(m_act):
+            lam_end[q] = lam[q]
+        # ---- event checks at the step's end
+        need = False
+        for w in range(nw):
+            g1[w], gd1[w], _ = gap(G, watch[w], n, ynew, J)
+            if g1[w] < 0.0:
+                need = True
+            elif gd0[w] < 0.0 and gd1[w] > 0.0 and min(g0[w], g1[w]) < h * max(-gd0[w], gd1[w]):
+                need = True
+        for q in range(m_act):
+            if lam_end[q] < 0.0:
+                need = True
+        dense_done = False
+        if need:
+            constrained_dense(t, h, y, ynew, Kst, F, ytmp, A, C, D, p, work, G, act, beta, lam)
+            nfev += 3
+            dense_done = True
+            best_th = 2.0
+            best_idx = -1
+            best_kind = 0
+            # gap crossings: first sample interval with a sign change, per contact
+            for w in range(nw):
+                k = watch[w]
+                th_prev = 0.0
+                f_prev = g0[w]
+                arm = armed[w] or g0[w] > arm_tol
+                for s in range(1, NSUB + 1):
+                    th = s / NSUB
+                    if s == NSUB:
+                        f = g1[w]
+                    else:
+                        f = _event_value(True, k, t, h, th, F, y, ys, tmp, p, work, G, act, beta, lam, J)
+                    if f > arm_tol:
+                        arm = True
+                    if arm and f_prev > 0.0 and f <= 0.0:
+                        if th_prev < best_th:
+                            r = _illinois(True, k, t, h, th_prev, f_prev, th, f, F, y, ys, tmp, p, work, G,
+                                          act, beta, lam, J, xtol)
+                            if r < best_th:
+                                best_th, best_idx, best_kind = r, k, 1
+                        break
+                    th_prev = th
+                    f_prev = f
+                else:
+                    if not arm and g1[w] < -pen_tol and best_kind == 0:
+                        best_th, best_idx, best_kind = 0.0, k, 3
+                if arm:
+                    armed[w] = True
+            for q in range(m_act):
+                if lam_end[q] >= 0.0:
+                    continue
+                th_prev = 0.0
+                f_prev = 1.0  # lambda > 0 at the step start (an active contact)
+                for s in range(1, NSUB + 1):
+                    th = s / NSUB
+                    f = _event_value(False, q, t, h, th, F, y, ys, tmp, p, work, G, act, beta, lam, J)
+                    nfev += 1
+                    if f <= 0.0:
+                        if th_prev < best_th:
+                            if s == 1:
+                                f_prev = _event_value(False, q, t, h, 0.0, F, y, ys, tmp, p, work, G, act,
+                                                      beta, lam, J)
+                                if f_prev <= 0.0:
+                                    f_prev = 1e-300
+                            r = _illinois(False, q, t, h, th_prev, f_prev, th, f, F, y, ys, tmp, p, work, G,
+                                          act, beta, lam, J, xtol)
+                            if r < best_th:
+                                best_th, best_idx, best_kind = r, q, 2
+                        break
+                    th_prev = th
+                    f_prev = f
+            if best_kind != 0:
+                t_ev = t + best_th * h
+                if best_kind == 3:
+                    t_ev = t
+                    ys[:] = y
+                else:
+                    eval_dense(F, y, best_th, ys)
+                while i_out < n_eval and t_eval[i_out] <= t_ev:
+                    eval_dense(F, y, (t_eval[i_out] - t) / h, out[i_out])
+                    i_out += 1
+                return ys.copy(), t_ev, h, i_out, nfev, 0, best_idx, best_kind
+        for w in range(nw):
+            if g1[w] > arm_tol:
+                armed[w] = True
+            g0[w] = g1[w]
+            gd0[w] = gd1[w]
+        if i_out < n_eval and t_eval[i_out] <= t_new:
+            if not dense_done:
+                constrained_dense(t, h, y, ynew, Kst, F, ytmp, A, C, D, p, work, G, act, beta, lam)
+                nfev += 3
+            while i_out < n_eval and t_eval[i_out] <= t_new:
+                eval_dense(F, y, (t_eval[i_out] - t) / h, out[i_out])
+                i_out += 1
+        h_used = h
+        t = t_new
+        y[:] = ynew
+        Kst[0, :] = Kst[N_STAGES, :]
+        h = h_used * fac
+    return y, t, h, i_out, nfev, 0, -1, 0
