@@ -45,7 +45,6 @@ from .schema import (
     PAPER_TORQUE,
     ConfigSpec,
     ContactModelSpec,
-    EffectsSpec,
     LumpedSpec,
     RecordedSpec,
     ResistanceSpec,
@@ -151,35 +150,18 @@ def _forcing(spec: Any, n_links: int, source: str | None, base: Path) -> Forcing
     return NoForcing()
 
 
-def _effects(spec: EffectsSpec, lumped: LumpedChain, physical: PhysicalChain | None,
+def _effects(spec: Any, lumped: LumpedChain, physical: PhysicalChain | None,
              source: str | None) -> tuple[Effects, PhysicalChain | None, np.ndarray | None]:
-    """Effects for the kernels, the physical chain if load friction needed one, sensor offsets."""
-    n = lumped.n_links
-    kw: dict[str, Any] = {"gravity_mps2": lumped.gravity_mps2}
-    if spec.stribeck is not None:
-        kw["stribeck_torque_nm"] = _vector(spec.stribeck.torque_nm, n, "effects.stribeck.torque_nm", source)
-        kw["stribeck_velocity_rad_s"] = _vector(spec.stribeck.velocity_rad_s, n, "effects.stribeck.velocity_rad_s",
-                                                source)
-    if spec.load_dependent_friction is not None:
-        kw["load_friction_m"] = _vector(spec.load_dependent_friction.mu_m, n, "effects.load_dependent_friction.mu_m",
-                                        source)
-        if physical is None:
-            physical = physical_from_lumped(lumped)
-        kw["tail_mass_kg"] = np.cumsum(physical.mass_kg[::-1])[::-1]
-        kw["length_m"] = physical.length_m
-    if spec.air_drag is not None:
-        kw["air_drag_nms2"] = _vector(spec.air_drag.kd_nms2, n, "effects.air_drag.kd_nms2", source)
-    if spec.motor_lag is not None:
-        kw["motor_lag_s"] = float(spec.motor_lag.time_constant_s)
-    if spec.joint_stiffness is not None:
-        kw["joint_stiffness_nm_per_rad"] = _vector(spec.joint_stiffness.k_nm_per_rad, n,
-                                                   "effects.joint_stiffness.k_nm_per_rad", source)
-        kw["joint_rest_angle_rad"] = _vector(spec.joint_stiffness.rest_angle_rad, n,
-                                             "effects.joint_stiffness.rest_angle_rad", source)
-    offset = None
-    if spec.sensor_offset is not None:
-        offset = _vector(spec.sensor_offset.offset_rad, n, "effects.sensor_offset.offset_rad", source)
-    return Effects(n, **kw), physical, offset
+    """Effects for the kernels, the physical chain if an effect needed one, sensor offsets:
+    every effect of the registry with a block under ``effects:`` builds its own part."""
+    from ..effects import REGISTRY, BuildContext
+
+    ctx = BuildContext(lumped.n_links, lumped, physical, source, {"gravity_mps2": lumped.gravity_mps2})
+    for name, effect in REGISTRY.items():
+        block = getattr(spec, name, None) if effect.spec is not None else None
+        if block is not None:
+            effect.build(block, ctx)
+    return Effects(ctx.n, **ctx.kernel), ctx.physical, ctx.sensor_offset
 
 
 def build_config(raw: Any, source: str | None = None, base: Path | None = None) -> ChainConfig:

@@ -7,23 +7,17 @@ into the SI model by ``config.build``. Every block forbids unknown keys.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal, Optional, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, create_model, field_validator, model_validator
 
 PAPER_INERTIA = 1e-4  # kg cm^2 -> kg m^2
 PAPER_MOMENT = 1e-2  # N cm -> N m
 PAPER_TORQUE = 1e-3  # N mm -> N m
 PAPER_DAMPING = 1e-3  # N mm s -> N m s
 
-PRESETS = ("a1", "b1", "c1")
-#: bundled examples with rigid limiters (impacts, permanent contact)
-LIMITER_PRESETS = ("piston", "fig3_periodic", "fig3_quasiperiodic", "fig3_chaotic", "fig3_quasiperiodic_impacts",
-                   "c1_stop")
-
-PosFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+from ..effects import REGISTRY
+from ..spec_types import Finite, NonNegFloat, PosFloat, Strict
 
 
 Restitution = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False,
@@ -34,8 +28,7 @@ Vec2 = Annotated[list[Finite], Field(min_length=2, max_length=2)]
 
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+_Strict = Strict
 
 
 class LinkSpec(_Strict):
@@ -129,57 +122,14 @@ class RecordedSpec(_Strict):
 ForcingSpec = Annotated[Union[NoForcingSpec, SquareSpec, SineSpec, RecordedSpec], Field(discriminator="type")]
 
 
-PerJoint = Union[Finite, list[Finite]]
-PerJointNonNeg = Union[NonNegFloat, list[NonNegFloat]]
 
 
-class StribeckSpec(_Strict):
-    """Extra dry torque at low relative velocity: Ts_j exp(-(w/vs_j)^2) (2/pi) arctan(eps_j w)."""
-
-    torque_nm: PerJointNonNeg
-    velocity_rad_s: Union[PosFloat, list[PosFloat]] = 0.1
-
-
-class LoadFrictionSpec(_Strict):
-    """Dry torque growing with the bearing load: mu_j |F_j| (2/pi) arctan(eps_j w), mu_j [m]."""
-
-    mu_m: PerJointNonNeg
-
-
-class AirDragSpec(_Strict):
-    """Quadratic drag on each link's absolute rotation: -kd_i |psi_dot_i| psi_dot_i."""
-
-    kd_nms2: PerJointNonNeg
-
-
-class MotorLagSpec(_Strict):
-    """First-order lag of the drive torque: tau_m' = (M_e - tau_m) / T_lag."""
-
-    time_constant_s: NonNegFloat
-
-
-class StiffnessSpec(_Strict):
-    """Torsional spring in each joint (cables, potentiometer wires): k_j (phi_j - phi0_j)."""
-
-    k_nm_per_rad: PerJoint
-    rest_angle_rad: PerJoint = 0.0
-
-
-class SensorOffsetSpec(_Strict):
-    """Angle-sensor offsets: the rig reads psi_k + delta_k [rad] (a measurement model)."""
-
-    offset_rad: PerJoint
-
-
-class EffectsSpec(_Strict):
-    """Switchable model terms beyond eq. 3 (the missing-effect library); all off when absent."""
-
-    stribeck: StribeckSpec | None = None
-    load_dependent_friction: LoadFrictionSpec | None = None
-    air_drag: AirDragSpec | None = None
-    motor_lag: MotorLagSpec | None = None
-    joint_stiffness: StiffnessSpec | None = None
-    sensor_offset: SensorOffsetSpec | None = None
+#: the ``effects:`` block: one optional sub-block per effect of the library (``mbs_pendulum.effects``)
+EffectsSpec = create_model(
+    "EffectsSpec", __base__=Strict,
+    __doc__="Switchable model terms beyond eq. 3 (the missing-effect library); all off when absent.",
+    **{name: (Optional[e.spec], None) for name, e in REGISTRY.items() if e.spec is not None},
+)
 
 
 class IdentificationSpec(_Strict):

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..config import ChainConfig
 from ..data import ExperimentSet
+from ..effects import REGISTRY
 from ..errors import ConfigError
 from .optimizers import OPTIMIZERS, Checkpoint, FitResult
 from .parameters import EffectTerm, ModelStructure
@@ -29,40 +30,14 @@ DEFAULT_GAUGE = "M1"
 
 
 def terms_from_config(cfg: ChainConfig) -> tuple[list[EffectTerm], dict[str, float]]:
-    """Effect terms already in a model config, with their values."""
-    e = cfg.spec.effects
-    n = cfg.n_links
+    """Effect terms already in a model config, with their values (each effect of the
+    registry reads its own; ``Effect.declared``)."""
     terms: list[EffectTerm] = []
     vals: dict[str, float] = {}
-    eff = cfg.model.effects
-
-    def per_joint(name: str, arrays: dict[str, np.ndarray]) -> None:
-        for j in range(1, n + 1):
-            if any(abs(a[j - 1]) > 0 for k, a in arrays.items() if not k.startswith(("vs", "phi0_"))):
-                terms.append(EffectTerm(name, j))
-                vals.update({f"{k}{j}": float(a[j - 1]) for k, a in arrays.items()})
-
-    if e.stribeck is not None:
-        per_joint("stribeck", {"Ts": eff.vector("stribeck_torque_nm"), "vs": eff.vector("stribeck_velocity_rad_s", 0.1)})
-    if e.load_dependent_friction is not None:
-        per_joint("load_dependent_friction", {"mu": eff.vector("load_friction_m")})
-    if e.air_drag is not None:
-        per_joint("air_drag", {"kd": eff.vector("air_drag_nms2")})
-    if e.joint_stiffness is not None:
-        per_joint("joint_stiffness", {"k": eff.vector("joint_stiffness_nm_per_rad"),
-                                      "phi0_": eff.vector("joint_rest_angle_rad")})
-    if e.motor_lag is not None and eff.motor_lag_s > 0:
-        terms.append(EffectTerm("motor_lag", 1))
-        vals["T_lag"] = eff.motor_lag_s
-    if cfg.sensor_offset_rad is not None:
-        for k in range(1, n + 1):
-            if cfg.sensor_offset_rad[k - 1] != 0:
-                terms.append(EffectTerm("sensor_offset", k))
-                vals[f"delta{k}"] = float(cfg.sensor_offset_rad[k - 1])
-    dq = getattr(cfg.model.forcing, "asymmetry_nm", 0.0)
-    if dq:
-        terms.append(EffectTerm("forcing_asymmetry", 1))
-        vals["dq"] = float(dq)
+    for name, effect in REGISTRY.items():
+        for index, values in effect.declared(cfg):
+            terms.append(EffectTerm(name, index))
+            vals.update(values)
     return terms, vals
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import yaml
 
 from ..config import ChainConfig
+from ..effects import REGISTRY
 from .parameters import ModelStructure
 
 
@@ -36,23 +37,11 @@ def model_document(structure: ModelStructure, values: dict[str, float], base: Ch
     }
     if base.spec.chain.lumped is not None and base.spec.chain.lumped.masses_kg is not None:
         doc["chain"]["lumped"]["masses_kg"] = list(base.spec.chain.lumped.masses_kg)
-    eff = structure.effects(values, L)
     effects: dict[str, Any] = {}
-    names = {t.name for t in structure.terms}
-    if "stribeck" in names:
-        effects["stribeck"] = {"torque_nm": _per(eff.vector("stribeck_torque_nm")),
-                               "velocity_rad_s": _per(eff.vector("stribeck_velocity_rad_s", 0.1))}
-    if "load_dependent_friction" in names:
-        effects["load_dependent_friction"] = {"mu_m": _per(eff.vector("load_friction_m"))}
-    if "air_drag" in names:
-        effects["air_drag"] = {"kd_nms2": _per(eff.vector("air_drag_nms2"))}
-    if "motor_lag" in names:
-        effects["motor_lag"] = {"time_constant_s": float(values["T_lag"])}
-    if "joint_stiffness" in names:
-        effects["joint_stiffness"] = {"k_nm_per_rad": _per(eff.vector("joint_stiffness_nm_per_rad")),
-                                      "rest_angle_rad": _per(eff.vector("joint_rest_angle_rad"))}
-    if "sensor_offset" in names:
-        effects["sensor_offset"] = {"offset_rad": _per(structure.sensor_offset(values))}
+    for name in dict.fromkeys(t.name for t in structure.terms):
+        block = REGISTRY[name].yaml_block(values, structure.indices_of(name), n)
+        if block is not None:
+            effects[name] = block
     if effects:
         doc["effects"] = effects
     forcing = base.spec.forcing.model_dump(exclude_none=True)

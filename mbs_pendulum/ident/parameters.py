@@ -26,31 +26,8 @@ from analytic import (
 from analytic.dynamics import Effects
 from analytic.forcing import Forcing, SwitchedForcing
 
-UNITS = {"B": "kg m^2", "N": "kg m^2", "M": "N m", "T": "N m", "c": "N m s", "eps": "s", "Ts": "N m",
-         "vs": "rad/s", "mu": "m", "kd": "N m s^2", "T_lag": "s", "dq": "N m", "delta": "rad",
-         "k": "N m/rad", "phi0_": "rad"}
-
-
-@dataclass
-class Parameter:
-    """One named parameter [SI]; ``scale`` is its typical size (finite-difference step, optimiser scaling)."""
-
-    name: str
-    value: float
-    lower: float = 0.0
-    upper: float = math.inf
-    free: bool = True
-    scale: float = 1.0
-    group: str = "model"
-    fd_step: float | None = None  # absolute finite-difference step [SI]; None: relative rule
-
-    @property
-    def unit(self) -> str:
-        for prefix in sorted(UNITS, key=len, reverse=True):
-            if self.name.startswith(prefix):
-                return UNITS[prefix]
-        return ""
-
+from ..effects import REGISTRY
+from .parameter import UNITS, Parameter  # noqa: F401  (Parameter is part of this module's interface)
 
 @dataclass(frozen=True)
 class EffectTerm:
@@ -61,7 +38,7 @@ class EffectTerm:
 
     @property
     def key(self) -> str:
-        return "joint" if self.name in JOINT_EFFECTS else "link" if self.name in LINK_EFFECTS else "channel"
+        return REGISTRY[self.name].key if self.name in REGISTRY else "channel"
 
     def label(self) -> str:
         return f"{self.name}[{self.key} {self.index}]" if self.index else self.name
@@ -70,38 +47,19 @@ class EffectTerm:
         return {"name": self.name, self.key: self.index} if self.index else {"name": self.name}
 
 
-JOINT_EFFECTS = ("stribeck", "load_dependent_friction", "joint_stiffness")
-LINK_EFFECTS = ("air_drag",)
-CHANNEL_EFFECTS = ("sensor_offset", "motor_lag", "forcing_asymmetry")
-EFFECTS = JOINT_EFFECTS + LINK_EFFECTS + CHANNEL_EFFECTS
-GLOBAL_EFFECTS = ("motor_lag", "forcing_asymmetry")  # act on the drive (channel: link 1)
+JOINT_EFFECTS = tuple(n for n, e in REGISTRY.items() if e.key == "joint")
+LINK_EFFECTS = tuple(n for n, e in REGISTRY.items() if e.key == "link")
+CHANNEL_EFFECTS = tuple(n for n, e in REGISTRY.items() if e.key == "channel")
+EFFECTS = tuple(REGISTRY)
+GLOBAL_EFFECTS = tuple(n for n, e in REGISTRY.items() if e.global_term)  # act on the drive (channel: link 1)
 
 
 def effect_parameters(term: EffectTerm, model_scale: float) -> list[Parameter]:
-    """The parameters a term adds, starting at 'off' (zero amplitude), with bounds that are
-    generous for a bench rig (e.g. mu <= 1 cm: a friction coefficient of 0.1 at a 10 cm
-    radius; kd <= 0.05 N m s^2). model_scale ~ max dry torque [N m]."""
-    j = term.index
-    t = max(model_scale, 1e-4)
-    if term.name == "stribeck":
-        return [Parameter(f"Ts{j}", 0.0, 0.0, 5 * t + 0.05, scale=t, group="effect"),
-                Parameter(f"vs{j}", 0.1, 0.005, 2.0, scale=0.1, group="effect")]
-    if term.name == "load_dependent_friction":
-        return [Parameter(f"mu{j}", 0.0, 0.0, 0.01, scale=1e-3, group="effect")]
-    if term.name == "joint_stiffness":
-        return [Parameter(f"k{j}", 0.0, -1.0, 1.0, scale=1e-2, group="effect"),
-                Parameter(f"phi0_{j}", 0.0, -math.pi, math.pi, scale=0.05, group="effect")]
-    if term.name == "air_drag":
-        return [Parameter(f"kd{j}", 0.0, 0.0, 0.05, scale=1e-4, group="effect")]
-    if term.name == "sensor_offset":
-        return [Parameter(f"delta{j}", 0.0, -0.5, 0.5, scale=1e-3, group="sensor")]
-    if term.name == "motor_lag":
-        # 'off' is 0.1 ms (not 0: a vanishing time constant is a stiff state, and the
-        # finite-difference step must be a lag the integrator resolves)
-        return [Parameter("T_lag", 1e-4, 1e-4, 0.5, scale=5e-3, group="effect", fd_step=2e-4)]
-    if term.name == "forcing_asymmetry":
-        return [Parameter("dq", 0.0, -1.0, 1.0, scale=1e-2, group="forcing")]
-    raise ValueError(f"unknown effect '{term.name}' (known: {', '.join(EFFECTS)})")
+    """The parameters a term adds, starting at 'off' (zero amplitude), as its effect
+    declares them (``mbs_pendulum.effects``); model_scale ~ max dry torque [N m]."""
+    if term.name not in REGISTRY:
+        raise ValueError(f"unknown effect '{term.name}' (known: {', '.join(EFFECTS)})")
+    return REGISTRY[term.name].parameters(term.index, model_scale)
 
 
 def inertial_names(n: int) -> list[str]:
@@ -234,13 +192,10 @@ class ModelStructure:
     def candidate_terms(self, forced: bool) -> list[EffectTerm]:
         """Every library term not yet in the model (drive terms only for forced data)."""
         out = []
-        for name in EFFECTS:
-            if name in GLOBAL_EFFECTS:
-                if forced:
-                    out.append(EffectTerm(name, 1))
+        for name, effect in REGISTRY.items():
+            if effect.global_term and not forced:
                 continue
-            for k in range(1, self.n + 1):
-                out.append(EffectTerm(name, k))
+            out += [EffectTerm(name, k) for k in effect.indices(self.n)]
         return [t for t in out if t not in self.terms]
 
     # --- mapping to the kernels
@@ -255,24 +210,16 @@ class ModelStructure:
                                [v[f"c{j}"] for j in range(1, self.n + 1)])
 
     def effects(self, v: dict[str, float], lumped: LumpedChain) -> Effects:
-        n = self.n
-        z = np.zeros(n)
-        ts, vs, mu, kd, ks, p0 = z.copy(), np.full(n, 0.1), z.copy(), z.copy(), z.copy(), z.copy()
-        lag = 0.0
-        for t in self.terms:
-            j = t.index - 1
-            if t.name == "stribeck":
-                ts[j], vs[j] = v[f"Ts{t.index}"], v[f"vs{t.index}"]
-            elif t.name == "load_dependent_friction":
-                mu[j] = v[f"mu{t.index}"]
-            elif t.name == "air_drag":
-                kd[j] = v[f"kd{t.index}"]
-            elif t.name == "joint_stiffness":
-                ks[j], p0[j] = v[f"k{t.index}"], v[f"phi0_{t.index}"]
-            elif t.name == "motor_lag":
-                lag = v["T_lag"]
-        return Effects(n, ts, vs, mu, self.tail_mass_kg, np.append(lumped.length_m[:-1], 0.0), ks, p0, kd, lag,
-                       self.gravity_mps2)
+        """The kernels' ``Effects`` at v: every term of the structure maps its own values."""
+        kw: dict = {}
+        for name in dict.fromkeys(t.name for t in self.terms):
+            kw.update(REGISTRY[name].kernel_fields(v, self.indices_of(name), self.n))
+        return Effects(self.n, tail_mass_kg=self.tail_mass_kg, length_m=np.append(lumped.length_m[:-1], 0.0),
+                       gravity_mps2=self.gravity_mps2, **kw)
+
+    def indices_of(self, name: str) -> list[int]:
+        """The joints/links/channels where the structure holds the effect ``name``."""
+        return [t.index for t in self.terms if t.name == name]
 
     def forcing(self, v: dict[str, float], t: np.ndarray, u: np.ndarray | None,
                 switch_s: np.ndarray | None = None, levels: np.ndarray | None = None) -> Forcing:
