@@ -7,7 +7,9 @@ samples), 1 mrad angle noise and 12-bit quantisation. The truth is C1 (plus one 
 the start is C1 with every inertial and friction constant scattered by a few per cent
 (log-normal, ``--spread``, a new draw per seed). close-loop runs with no other help. A
 case passes when clean data answer ``none`` and an effect is named (the right kind at the
-right place) with F_cr <= 1.5 x the floor.
+right place) with F_cr <= 1.5 x the floor; an effect that the base model without it already
+fits to 1.5 x the floor is not in the data at this noise level, and is reported as
+undetectable (``comparisons/detectability.py`` measures that for a range of sizes).
 
     python comparisons/paper_design_closeloop.py [--seeds 0,1] [--cases clean,air_drag,...] [--json]
 
@@ -31,6 +33,7 @@ from mbs_pendulum.ident.closeloop import CloseLoopSettings, close_loop
 from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig
 
 OUT = Path(__file__).resolve().parent / "output" / "paper_design"
+FLOOR_FACTOR = CloseLoopSettings().floor_factor
 FREQUENCIES_HZ = (0.2, 0.5, 0.8, 0.93, 1.07)
 
 #: case -> (overrides of the true model, the effect close-loop should name)
@@ -76,11 +79,25 @@ def run_case(case: str, seed: int, spread: float, folder: Path, quiet: bool = Tr
     res = close_loop(start, read_experiments(folder), CloseLoopSettings(max_effects=2), quiet=quiet)
     found = [t.to_json() for t in res.accepted]
     ok = (res.verdict == "none") if expected is None else (res.verdict == "effect_found" and expected in found)
+    # an effect the base model (without it) already fits to the floor is not in the data:
+    # 'none' is then the right answer, reported as undetectable (not as a pass)
+    floor_eff = (res.floor_with_unknowns or res.noise_floor) / res.noise_floor
+    detectable = expected is None or res.base.fcr / res.noise_floor > FLOOR_FACTOR * floor_eff
     return {"case": case, "seed": seed, "verdict": res.verdict, "effects": found,
             "partial": [t.to_json() for t in res.partial], "expected": expected, "pass": bool(ok),
+            "detectable": bool(detectable), "floor_eff_over_floor": floor_eff,
             "fcr_base_over_floor": res.base.fcr / res.noise_floor, "fcr_final_over_floor": res.final.fcr / res.noise_floor,
             "horizon_s": res.plan.horizon_s if res.plan else None, "heldout_rms_before": res.heldout_before,
             "heldout_rms_after": res.heldout_after, "seconds": time.perf_counter() - t0}
+
+
+def status(row: dict) -> str:
+    """'yes' / 'no', or 'undetectable' when the base model without the effect already
+    reached floor_factor x the floor (rows of older runs: against the floor itself)."""
+    if row["pass"]:
+        return "yes"
+    detectable = row.get("detectable", row["expected"] is None or row["fcr_base_over_floor"] > FLOOR_FACTOR)
+    return "no" if detectable else "undetectable"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
             rows.append(row)
             print(f"{case:24s} seed {seed}: {row['verdict']:12s} {row['effects'] or ''} F_cr/floor "
                   f"{row['fcr_base_over_floor']:.2f} -> {row['fcr_final_over_floor']:.2f}, H {row['horizon_s']}, "
-                  f"{row['seconds']:.0f} s {'ok' if row['pass'] else 'FAIL'}", file=sys.stderr, flush=True)
+                  f"{row['seconds']:.0f} s {status(row)}", file=sys.stderr, flush=True)
     run_now = {(r["case"], r["seed"]) for r in rows}
     order = list(CASES)
     merged = [r for r in earlier if (r["case"], r["seed"]) not in run_now] + rows
@@ -113,11 +130,11 @@ def main(argv: list[str] | None = None) -> int:
         eff = ", ".join(f"{e['name']} {next(v for k, v in e.items() if k != 'name')}" for e in r["effects"]) or "-"
         hz = "whole runs" if r["horizon_s"] is None else f"{r['horizon_s']:.2g} s"
         lines.append(f"| {r['case']} | {r['seed']} | {r['verdict']} | {eff} | {r['fcr_base_over_floor']:.2f} → "
-                     f"{r['fcr_final_over_floor']:.2f} | {hz} | {r['seconds']:.0f} s | {'yes' if r['pass'] else 'no'} |")
+                     f"{r['fcr_final_over_floor']:.2f} | {hz} | {r['seconds']:.0f} s | {status(r)} |")
     (OUT / "table.md").write_text("\n".join(lines) + "\n")
     table.write_text(json.dumps(merged, indent=2))
     print(json.dumps(rows, indent=2) if args.json else "\n".join(lines))
-    return 0 if all(r["pass"] for r in rows) else 1
+    return 0 if all(status(r) != "no" for r in rows) else 1
 
 
 if __name__ == "__main__":
