@@ -5,8 +5,10 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..spec_types import PerJointNonNeg, Strict
-from .base import Coefficient, Effect
+from .base import Coefficient, Effect, Motion
 
 
 class AirDragSpec(Strict):
@@ -21,3 +23,9 @@ class AirDrag(Effect):
     equation = "tau_i += -kd_i |psi_dot_i| psi_dot_i"
     spec = AirDragSpec
     coefficients = (Coefficient("kd", "N m s^2", "kd_nms2", "air_drag_nms2", upper=0.05, scale=1e-4),)
+
+    def lhs_torques(self, eff, m: Motion):
+        kd = eff.vector("air_drag_nms2")
+        if not np.any(kd):
+            return None, None
+        return None, kd * np.abs(m.psi_dot) * m.psi_dot

@@ -30,6 +30,7 @@ from ..errors import ConfigError
 
 if TYPE_CHECKING:
     from analytic import LumpedChain, PhysicalChain
+    from analytic.dynamics import Effects
 
     from ..ident.parameter import Parameter
 
@@ -77,6 +78,31 @@ class BuildContext:
     kernel: dict[str, Any] = field(default_factory=dict)
     #: angle-sensor offsets [rad] (a measurement model, not a force)
     sensor_offset: np.ndarray | None = None
+
+
+@dataclass
+class Motion:
+    """A measured (smoothed) motion and what the equation-error regressors need; every
+    array is (N samples, n): absolute angles psi [rad], their rates psi_dot [rad/s] and
+    accelerations psi_ddot [rad/s^2], relative velocities w and angles phi, c = cos psi,
+    s = sin psi, v2 = psi_dot^2, dry_shape = (2/pi) arctan(eps_j w_j); K [kg m^2] and
+    Mg [N m] the lumped set."""
+
+    psi: np.ndarray
+    psi_dot: np.ndarray
+    psi_ddot: np.ndarray
+    w: np.ndarray
+    phi: np.ndarray
+    c: np.ndarray
+    s: np.ndarray
+    v2: np.ndarray
+    dry_shape: np.ndarray
+    K: np.ndarray
+    Mg: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.K.shape[0])
 
 
 def per_index(values: float | list[float], n: int, where: str, source: str | None) -> np.ndarray:
@@ -144,6 +170,13 @@ class Effect:
             if on:
                 out.append((j, vals))
         return out
+
+    # --- equation error
+    def lhs_torques(self, eff: "Effects", m: Motion) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The term in the left-hand side of the equations of motion on a measured motion:
+        (a joint torque added to M_Rj, a torque on the absolute angle i), each (N, n) [N m]
+        or None. Default: none (a measurement or drive term)."""
+        return None, None
 
     # --- identified values -> kernels, YAML
     def kernel_fields(self, values: dict[str, float], indices: list[int], n: int) -> dict[str, Any]:

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..spec_types import PerJoint, Strict
-from .base import Coefficient, Effect
+from .base import Coefficient, Effect, Motion
 
 
 class StiffnessSpec(Strict):
@@ -30,3 +32,9 @@ class JointStiffness(Effect):
         Coefficient("phi0_", "rad", "rest_angle_rad", "joint_rest_angle_rad", lower=-math.pi, upper=math.pi,
                     scale=0.05, amplitude=False),
     )
+
+    def lhs_torques(self, eff, m: Motion):
+        k = eff.vector("joint_stiffness_nm_per_rad")
+        if not np.any(k):
+            return None, None
+        return k * (m.phi - eff.vector("joint_rest_angle_rad")), None

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 from typing import Union
 
+import numpy as np
+
 from ..spec_types import PerJointNonNeg, PosFloat, Strict
-from .base import Coefficient, Effect
+from .base import Coefficient, Effect, Motion
 
 
 class StribeckSpec(Strict):
@@ -32,3 +34,10 @@ class Stribeck(Effect):
         Coefficient("vs", "rad/s", "velocity_rad_s", "stribeck_velocity_rad_s", off=0.1, lower=0.005, upper=2.0,
                     scale=0.1, amplitude=False),
     )
+
+    def lhs_torques(self, eff, m: Motion):
+        ts = eff.vector("stribeck_torque_nm")
+        if not np.any(ts):
+            return None, None
+        vs = eff.vector("stribeck_velocity_rad_s", 0.1)
+        return ts * np.exp(-((m.w / vs) ** 2)) * m.dry_shape, None

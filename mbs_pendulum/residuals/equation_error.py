@@ -29,11 +29,6 @@ def _odd_window(window_s: float, dt: float, polyorder: int) -> int:
     return w
 
 
-def _effect_vec(effects, name: str, n: int, default: float = 0.0) -> Array:
-    v = getattr(effects, name, None)
-    return np.full(n, default) if v is None else np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
-
-
 def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array) -> Array:
     """Left-hand side of the equations of motion without the drive, per sample [N m], (N, n):
 
@@ -54,7 +49,6 @@ def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array) ->
     """
     K, Mg = model.lumped.K, model.lumped.M
     psi, psi_dot, psi_ddot = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (psi, psi_dot, psi_ddot))
-    n = K.shape[0]
     c, s = np.cos(psi), np.sin(psi)
     v2 = psi_dot * psi_dot
     Ma = c * ((c * psi_ddot) @ K) + s * ((s * psi_ddot) @ K)
@@ -63,34 +57,18 @@ def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array) ->
     mr = joint_torque(model.resistance, w)  # per joint, (N, n)
     tau_abs = Ma + Sv + gravity_torque(Mg, psi)
     eff = getattr(model, "effects", None)
-    if eff is not None and eff.active:
-        dry_shape = TWO_OVER_PI * np.arctan(model.resistance.eps_s * w)
-        ts = _effect_vec(eff, "stribeck_torque_nm", n)
-        if np.any(ts):
-            vs = _effect_vec(eff, "stribeck_velocity_rad_s", n, 0.1)
-            mr = mr + ts * np.exp(-((w / vs) ** 2)) * dry_shape
-        k = _effect_vec(eff, "joint_stiffness_nm_per_rad", n)
-        if np.any(k):
-            phi0 = _effect_vec(eff, "joint_rest_angle_rad", n)
-            mr = mr + k * (relative_velocity(psi) - phi0)  # phi = D psi (same difference)
-        mu = _effect_vec(eff, "load_friction_m", n)
-        if np.any(mu):
-            if eff.tail_mass_kg is None or eff.length_m is None:
-                raise ValueError("load-dependent friction needs tail_mass_kg and length_m (a physical chain)")
-            g = float(eff.gravity_mps2)
-            tail = _effect_vec(eff, "tail_mass_kg", n)
-            ell = np.nan_to_num(_effect_vec(eff, "length_m", n))
-            ex = psi_ddot * c - v2 * s  # e''_i, world x and y (y up)
-            ey = psi_ddot * s + v2 * c
-            # F_j = sum_i coef_ji e''_i + tail_j (0, g), coef_ji = a_i (i >= j) else tail_j l_i
-            coef = np.where(np.arange(n)[None, :] >= np.arange(n)[:, None], (Mg / g)[None, :],
-                            tail[:, None] * ell[None, :])
-            fx = ex @ coef.T
-            fy = ey @ coef.T + tail * g
-            mr = mr + mu * np.hypot(fx, fy) * dry_shape
-        kd = _effect_vec(eff, "air_drag_nms2", n)
-        if np.any(kd):
-            tau_abs = tau_abs + kd * np.abs(psi_dot) * psi_dot
+    if eff is not None and eff.active:  # every effect of the library adds its own term
+        from ..effects import REGISTRY
+        from ..effects.base import Motion
+
+        m = Motion(psi, psi_dot, psi_ddot, w, relative_velocity(psi), c, s, v2,
+                   TWO_OVER_PI * np.arctan(model.resistance.eps_s * w), K, Mg)
+        for effect in REGISTRY.values():
+            joint, absolute = effect.lhs_torques(eff, m)
+            if joint is not None:
+                mr = mr + joint
+            if absolute is not None:
+                tau_abs = tau_abs + absolute
     tau_r = mr - np.concatenate([mr[:, 1:], np.zeros((mr.shape[0], 1))], axis=1)  # D^T M_R
     return tau_abs + tau_r
 
