@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
 from typing import Any
 
 import exudyn as exu
@@ -55,20 +54,9 @@ from .kinematics import (
     TreeParameters,
     absolute_from_relative,
     check_physical,
-    quintic_hermite,
     relative_from_absolute,
 )
-
-
-@dataclass
-class SegmentRecord:
-    """The solver's accepted steps on one segment: t (m,), q, q_t, q_tt (m, n), relative."""
-
-    t: Array
-    q: Array
-    q_t: Array
-    q_tt: Array
-    rejected: int
+from .output import SegmentRecord, sample_segment, with_partial
 
 
 class ExudynChain:
@@ -399,9 +387,9 @@ class ExudynChain:
                 rec = self._run_segment(float(a), float(b), tau_seg, h0)
                 self._continue_from_end(b)
             except (IntegrationError, RuntimeError, exu.ExudynError) as exc:
-                raise _with_partial(IntegrationError(str(exc)), t_eval, out, n_fev) from exc
+                raise with_partial(IntegrationError(str(exc)), t_eval, out, n_fev) from exc
             n_fev += 7 * (rec.t.size - 1 + rec.rejected) + 1
-            _sample_segment(rec, t_eval, out, float(a), float(b))
+            sample_segment(rec, t_eval, out, float(a), float(b))
             if lag:
                 tau_m = self._sample_drive(t_eval, out, float(a), float(b), tau_seg, c)
             h0 = float(np.diff(rec.t[-3:]).max()) if rec.t.size > 2 else h0  # last full steps
@@ -434,26 +422,3 @@ class ExudynChain:
         if not (np.all(np.isfinite(q_end)) and np.all(np.isfinite(q_t_end))):
             raise IntegrationError(f"Exudyn: non-finite state at t = {b:.6g} s")
         self._set_initial_state(q_end, q_t_end)
-
-
-def _sample_segment(rec: SegmentRecord, t_eval: Array, out: Array, a: float, b: float) -> None:
-    """Write the samples of t_eval in [a, b] into out (absolute angles, velocities)."""
-    lo = int(np.searchsorted(t_eval, a, side="left"))
-    hi = int(np.searchsorted(t_eval, b, side="right"))
-    if hi <= lo:
-        return
-    n = rec.q.shape[1]
-    psi, omega = quintic_hermite(
-        t_eval[lo:hi], rec.t, absolute_from_relative(rec.q), absolute_from_relative(rec.q_t),
-        absolute_from_relative(rec.q_tt),
-    )
-    out[lo:hi, :n] = psi
-    out[lo:hi, n:2 * n] = omega
-
-
-def _with_partial(err: IntegrationError, t_eval: Array, out: Array, n_fev: int) -> IntegrationError:
-    """Attach the samples computed so far (``err.partial``), as ``analytic.integrate`` does."""
-    done = np.all(np.isfinite(out), axis=1)
-    m = t_eval.size if done.all() else int(np.argmin(done))
-    err.partial = Trajectory(t_eval[:m].copy(), out[:m].copy(), n_fev)
-    return err
