@@ -36,6 +36,7 @@ from analytic.dynamics import Effects
 from analytic.forcing import Forcing
 
 from ..errors import ConfigError, DataError
+from ..effects.base import per_index
 from .limiters import build_limiters
 from .messages import _from_validation
 from .schema import (
@@ -81,14 +82,6 @@ class ChainConfig:
         return self.spec.contact_model
 
 
-def _vector(values: float | list[float], n: int, field: str, source: str | None) -> np.ndarray:
-    if isinstance(values, list):
-        if len(values) != n:
-            raise ConfigError(field, f"expected {n} entries (one per joint), got {len(values)}", source)
-        return np.array(values, dtype=float)
-    return np.full(n, float(values))
-
-
 def _lumped(spec: LumpedSpec, g: float, source: str | None) -> LumpedChain:
     n = len(spec.B)
     f_in = PAPER_INERTIA if spec.units == "paper" else 1.0
@@ -118,8 +111,8 @@ def _lumped(spec: LumpedSpec, g: float, source: str | None) -> LumpedChain:
 def _resistance(spec: ResistanceSpec, n: int, source: str | None) -> JointResistance:
     f_t = PAPER_TORQUE if spec.units == "paper" else 1.0
     f_c = PAPER_DAMPING if spec.units == "paper" else 1.0
-    T = np.zeros(n) if spec.dry_torque is None else _vector(spec.dry_torque, n, "resistance.dry_torque", source)
-    eps = _vector(spec.eps_s, n, "resistance.eps_s", source)
+    T = np.zeros(n) if spec.dry_torque is None else per_index(spec.dry_torque, n, "resistance.dry_torque", source)
+    eps = per_index(spec.eps_s, n, "resistance.eps_s", source)
     if spec.convention == "paper":
         if isinstance(spec.viscous, list):
             raise ConfigError("resistance.viscous", "convention 'paper' takes one c (joint 1 gets 2c); "
@@ -127,7 +120,7 @@ def _resistance(spec: ResistanceSpec, n: int, source: str | None) -> JointResist
         c = np.full(n, float(spec.viscous))
         c[0] *= 2.0
     else:
-        c = _vector(spec.viscous, n, "resistance.viscous", source)
+        c = per_index(spec.viscous, n, "resistance.viscous", source)
     return JointResistance(T * f_t, eps, c * f_c)
 
 

@@ -181,28 +181,24 @@ class Effect:
     # --- identified values -> kernels, YAML
     def kernel_fields(self, values: dict[str, float], indices: list[int], n: int) -> dict[str, Any]:
         """``Effects`` keyword arguments of the term at ``indices`` with identified ``values``."""
-        out: dict[str, Any] = {}
-        for c in self.coefficients:
-            if c.kernel_field is None:
-                continue
-            if self.global_term:
-                out[c.kernel_field] = float(values[self.parameter_name(c, 1)])
-            else:
-                arr = np.full(n, c.off)
-                for j in indices:
-                    arr[j - 1] = values[self.parameter_name(c, j)]
-                out[c.kernel_field] = arr
-        return out
+        return {c.kernel_field: self.coefficient_values(c, values, indices, n)
+                for c in self.coefficients if c.kernel_field is not None}
+
+    def coefficient_values(self, c: Coefficient, values: dict[str, float], indices: list[int],
+                           n: int) -> float | np.ndarray:
+        """A coefficient at identified ``values``: a scalar for a global term, else (n,) with
+        the term's value at ``indices`` and ``c.off`` elsewhere."""
+        if self.global_term:
+            return float(values[self.parameter_name(c, 1)])
+        arr = np.full(n, c.off)
+        for j in indices:
+            arr[j - 1] = values[self.parameter_name(c, j)]
+        return arr
 
     def yaml_block(self, values: dict[str, float], indices: list[int], n: int) -> dict[str, Any] | None:
         """The term's block under ``effects:`` of an identified model's YAML (None: not there)."""
         block: dict[str, Any] = {}
         for c in self.coefficients:
-            if self.global_term:
-                block[c.yaml_field] = float(values[self.parameter_name(c, 1)])
-            else:
-                arr = np.full(n, c.off)
-                for j in indices:
-                    arr[j - 1] = values[self.parameter_name(c, j)]
-                block[c.yaml_field] = [float(x) for x in arr]
+            v = self.coefficient_values(c, values, indices, n)
+            block[c.yaml_field] = v if self.global_term else [float(x) for x in v]
         return block
