@@ -20,10 +20,11 @@
    the measured share of the excess above the noise floor. (A linearised score test at
    zero amplitude is cheaper but was found to mislead: once the base fit has bent other
    parameters to mimic the missing term, every candidate's predicted share was ~0.3.)
-4. Re-fit the best candidate from three starts — the current fit, and the prior model's
-   values with the new term at its screened value and 'off' (the base fit may have bent
-   T, c, eps to mimic the missing term and trap a warm start in a local minimum) — each
-   briefly, the best to convergence; keep it if it explains at least ``min_share`` of the
+4. Re-fit the best candidate from five starts — the current fit, and the prior model's
+   values with the new term at its screened value, at 'off' and at 10 and 100 x its typical
+   size (the base fit may have bent T, c, eps to mimic the missing term and trap a warm
+   start in a local minimum; a short screening fit from 'off' may stall far below a large
+   true size) — each briefly, the best to convergence; keep it if it explains at least ``min_share`` of the
    excess or lowers F_cr by at least ``min_drop`` (relative; on real data the floor may be
    out of reach, and a 10 % drop over thousands of samples is no accident) *and* it lowers
    the held-out prediction error (state fitted to the first ``ic_window_s`` of each
@@ -52,7 +53,7 @@ from .fitting import (
     fit_structure,
     print_progress,
 )
-from .parameters import EffectTerm, effect_parameters
+from .parameters import EffectTerm, ModelStructure, effect_parameters
 from .problem import IdentificationProblem, RunData, estimate_noise_floor, prepare_runs
 from .shooting import HorizonPlan, plan_stages
 from .validation import LATER_FRACTION, heldout_rms, split_for_validation
@@ -115,11 +116,34 @@ def _pool_map(fn, jobs: list, workers: int) -> list:
     return map_tasks(fn, [(j,) for j in jobs], max(int(workers), 1))
 
 
-def refit_from_three_starts(current: IdentificationResult, prior: dict[str, float], cand: dict,
-                          runs: list[RunData], iterations: int, workers: int) -> IdentificationResult:
+#: decades above its typical size at which a new term's amplitude also starts the re-fit
+AMPLITUDE_DECADES = (1, 2)
+
+
+def amplitude_starts(structure: ModelStructure, term: EffectTerm, base: dict[str, float]) -> list[dict[str, float]]:
+    """``base`` with the new term's amplitude coefficients at 10 and 100 x their typical size
+    (within their bounds): a coarse scan over the term's size. A short screening fit from
+    'off' can stall far below a large true value (a 40 ms motor lag from 0.1 ms)."""
+    from ..effects import REGISTRY
+
+    effect = REGISTRY[term.name]
+    names = [effect.parameter_name(c, term.index) for c in effect.coefficients if c.amplitude]
+    out = []
+    for k in AMPLITUDE_DECADES:
+        start = dict(base)
+        for name in names:
+            p = structure.parameter(name)
+            start[name] = min(p.scale * 10.0 ** k, p.upper)
+        if all(start[n] != base[n] for n in names):
+            out.append(start)
+    return out
+
+
+def refit_from_starts(current: IdentificationResult, prior: dict[str, float], cand: dict,
+                      runs: list[RunData], iterations: int, workers: int) -> IdentificationResult:
     """Full re-fit of a candidate from its screened point, and from the prior values with the
-    new term at its screened value and at 'off': each start fitted for a quarter of the
-    iterations (in parallel), the best one then to convergence."""
+    new term at its screened value, at 'off' and at 10 and 100 x its typical size: each start
+    fitted for a quarter of the iterations (in parallel), the best one then to convergence."""
     s = cand["structure"]
     prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
     screened, _ = prob.unpack(cand["z"])
@@ -130,7 +154,8 @@ def refit_from_three_starts(current: IdentificationResult, prior: dict[str, floa
         if term == cand["term"]:
             for p in effect_parameters(term, 1.0):
                 start_off[p.name] = p.value
-    starts = [cand["z"], prob.pack(start_prior, current.x0s), prob.pack(start_off, current.x0s)]
+    values = [start_prior, start_off] + amplitude_starts(s, cand["term"], start_off)
+    starts = [cand["z"]] + [prob.pack(v, current.x0s) for v in values]
     results = _pool_map(_screen_one, [(s, runs, z, max(iterations // 4, 4)) for z in starts], workers)
     f, z = min(results, key=lambda fz: fz[0])
     return fit_structure(s, runs, max_iterations=iterations, z0=z, stall_rtol=STALL_RTOL)
@@ -261,7 +286,7 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
         say(f"  F_cr {current.fcr:.3e} = {current.fcr / floor:.2f} x floor; best: " +
             ", ".join(f"{d['term'].label()} {d['score']:.2f}" for d in ranked[:5]))
         cand = ranked[0]
-        fit = refit_from_three_starts(current, prior, cand, runs, settings.max_iterations, settings.workers)
+        fit = refit_from_starts(current, prior, cand, runs, settings.max_iterations, settings.workers)
         fit_held = heldout(fit)
         say(f"    + {cand['term'].label()}: F_cr {fit.fcr:.3e}" +
             ("" if fit_held is None else f", held-out RMS {current_held:.3e} -> {fit_held:.3e} rad"))
