@@ -237,10 +237,7 @@ def lyapunov_spectrum(config: "ChainConfig | str | Path", periods: int = 200, tr
     from .analysis.lyapunov import lyapunov_spectrum as spectrum
 
     cfg = as_config(config)
-    if not hasattr(cfg.model.forcing, "period_s"):
-        from .errors import MbsPendulumError
-
-        raise MbsPendulumError(f"{cfg.source}: forcing.type: a periodic forcing (square or sine) is needed")
+    cfg.forcing_period_s()  # a periodic forcing, else one ConfigError line
     options.setdefault("rtol", cfg.rtol)
     options.setdefault("atol", cfg.atol)
     return spectrum(cfg.model, cfg.x0, periods=periods, transient_periods=transient_periods,

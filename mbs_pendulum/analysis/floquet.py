@@ -53,10 +53,8 @@ def floquet(config: ChainConfig, period: int | None = None, transient_periods: i
         Forcing not periodic, no periodic attractor of period <= ``max_period``, or the
         Newton shooting did not converge.
     """
-    if not hasattr(config.model.forcing, "period_s"):
-        raise MbsPendulumError(f"{config.source}: forcing.type: a periodic forcing (square or sine) is needed")
+    T = config.forcing_period_s()
     contacts = config.limiters or None
-    T = float(config.model.forcing.period_s)
     t0, x = off_contact_start(config.model, contacts or [], config.x0, transient_periods)
     k = period
     if k is None:

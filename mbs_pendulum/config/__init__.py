@@ -21,7 +21,6 @@ from .io import (
                      resolve,
 )
 from .limiters import build_limiters, parse_limiters
-from .messages import _from_validation
 from .schema import (
                      PAPER_DAMPING,
                      PAPER_INERTIA,
@@ -36,4 +35,4 @@ from .schema import (
 __all__ = ["ChainConfig", "build_config", "LIMITER_PRESETS", "PRESETS", "apply_overrides", "load_config", "load_yaml",
            "parse_set", "preset_path", "resolve", "build_limiters", "parse_limiters", "ConfigSpec",
            "ContactModelSpec", "EffectsSpec", "LimiterSpec", "PAPER_DAMPING", "PAPER_INERTIA", "PAPER_MOMENT",
-           "PAPER_TORQUE", "_from_validation"]
+           "PAPER_TORQUE"]

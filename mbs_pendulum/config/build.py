@@ -76,6 +76,12 @@ class ChainConfig:
     def n_links(self) -> int:
         return self.model.n_links
 
+    def forcing_period_s(self) -> float:
+        """The forcing's period T [s]; ConfigError naming ``forcing.type`` unless it is periodic."""
+        if not hasattr(self.model.forcing, "period_s"):
+            raise ConfigError("forcing.type", "a periodic forcing (square or sine) is needed", self.source)
+        return float(self.model.forcing.period_s)
+
     @property
     def contact_model(self) -> "ContactModelSpec":
         """The ``contact_model`` block: the Exudyn penalty contact of the limiters."""

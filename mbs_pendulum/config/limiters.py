@@ -59,25 +59,7 @@ def parse_limiters(raw: object, source: str | None = None) -> list[AngleStopSpec
     try:
         return list(_LimiterList.model_validate({"limiters": raw if raw is not None else []}).limiters)
     except ValidationError as exc:
-        raise _from_validation(_TagFree(exc), source) from None
-
-
-TAGS = ("angle_stop", "line", "slot")
-
-
-class _TagFree:
-    """A ValidationError whose locations omit the discriminated union's tag (limiters[0].line.x -> limiters[0].x)."""
-
-    def __init__(self, exc: ValidationError) -> None:
-        self._exc = exc
-
-    def errors(self) -> list[dict]:
-        out = []
-        for e in self._exc.errors():
-            loc = list(e["loc"])
-            loc = [p for k, p in enumerate(loc) if not (p in TAGS and k > 0 and isinstance(loc[k - 1], int))]
-            out.append({**e, "loc": tuple(loc)})
-        return out
+        raise _from_validation(exc, source) from None  # the union's tag is left out of the path (messages._loc)
 
 
 def build_limiters(spec_list: list, physical: PhysicalChain, x0: np.ndarray | None = None,

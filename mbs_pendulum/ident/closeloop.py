@@ -150,10 +150,7 @@ def refit_from_starts(current: IdentificationResult, prior: dict[str, float], ca
     # the prior's base parameters with the screened effect values, and with the effects off
     start_prior = {**screened, **{k: v for k, v in prior.items() if k in screened}}
     start_off = {**s.values(), **{k: v for k, v in prior.items() if k in screened}}
-    for term in cand["structure"].terms:
-        if term == cand["term"]:
-            for p in effect_parameters(term, 1.0):
-                start_off[p.name] = p.value
+    start_off.update({p.name: p.value for p in effect_parameters(cand["term"], 1.0)})
     values = [start_prior, start_off] + amplitude_starts(s, cand["term"], start_off)
     starts = [cand["z"]] + [prob.pack(v, current.x0s) for v in values]
     results = _pool_map(_screen_one, [(s, runs, z, max(iterations // 4, 4)) for z in starts], workers)
@@ -196,7 +193,7 @@ def drop_redundant(current: IdentificationResult, current_held: float | None, ac
     for term in list(accepted[:-1]):
         s = current.structure.without_term(term)
         prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
-        z0 = prob.pack({k: v for k, v in current.values.items() if k in s.names}, current.x0s)
+        z0 = prob.pack(current.values, current.x0s)
         fit = fit_structure(s, runs, max_iterations=iterations, z0=z0, stall_rtol=STALL_RTOL)
         held = heldout(fit)
         held_ok = held is None or current_held is None or held <= current_held

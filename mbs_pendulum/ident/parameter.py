@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-UNITS = {"B": "kg m^2", "N": "kg m^2", "M": "N m", "T": "N m", "c": "N m s", "eps": "s", "Ts": "N m",
-         "vs": "rad/s", "mu": "m", "kd": "N m s^2", "T_lag": "s", "dq": "N m", "delta": "rad",
-         "k": "N m/rad", "phi0_": "rad"}
+#: units of the base parameters by name prefix (an effect's coefficients declare their own)
+UNITS = {"B": "kg m^2", "N": "kg m^2", "M": "N m", "T": "N m", "c": "N m s", "eps": "s"}
 
 
 @dataclass

@@ -5,7 +5,7 @@ and generalises as B_1..B_n, N_{i,i+1} (i < n), N_{1n} (n >= 3), M_1..M_{n-1} fo
 (M_n follows from a_n = N_{1n}/l_1), and B_1..B_n, N_12, M_1..M_n for n <= 2: 3n - 1
 parameters that fix the chain's lumped set exactly. Friction: T_j per joint, c and eps
 (one each in the paper's convention, joint 1 damped by 2c; per joint otherwise).
-Effects of the library add their own parameters (see ``EFFECTS``). All values are SI.
+Effects of the library add their own parameters (``mbs_pendulum.effects``). All values are SI.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from analytic.dynamics import Effects
 from analytic.forcing import Forcing, SwitchedForcing
 
 from ..effects import REGISTRY
-from .parameter import UNITS, Parameter  # noqa: F401  (Parameter is part of this module's interface)
+from .parameter import Parameter
 
 @dataclass(frozen=True)
 class EffectTerm:
@@ -47,18 +47,11 @@ class EffectTerm:
         return {"name": self.name, self.key: self.index} if self.index else {"name": self.name}
 
 
-JOINT_EFFECTS = tuple(n for n, e in REGISTRY.items() if e.key == "joint")
-LINK_EFFECTS = tuple(n for n, e in REGISTRY.items() if e.key == "link")
-CHANNEL_EFFECTS = tuple(n for n, e in REGISTRY.items() if e.key == "channel")
-EFFECTS = tuple(REGISTRY)
-GLOBAL_EFFECTS = tuple(n for n, e in REGISTRY.items() if e.global_term)  # act on the drive (channel: link 1)
-
-
 def effect_parameters(term: EffectTerm, model_scale: float) -> list[Parameter]:
     """The parameters a term adds, starting at 'off' (zero amplitude), as its effect
     declares them (``mbs_pendulum.effects``); model_scale ~ max dry torque [N m]."""
     if term.name not in REGISTRY:
-        raise ValueError(f"unknown effect '{term.name}' (known: {', '.join(EFFECTS)})")
+        raise ValueError(f"unknown effect '{term.name}' (known: {', '.join(REGISTRY)})")
     return REGISTRY[term.name].parameters(term.index, model_scale)
 
 
