@@ -10,16 +10,196 @@ cache then works as for any module); ``rhs_into`` in that module dispatches on n
 back to ``analytic.dynamics.rhs_into_loops`` beyond. A test checks that the committed
 file is what this generator writes, and that both forms agree.
 
+The effects' terms come from the effect registry (``mbs_pendulum.effects``): each
+effect's ``torque`` is traced into source (``mbs_pendulum.effects.kernel_source``) and
+written into the unrolled kernels and into ``analytic/_effect_terms.py`` (the loop form
+and the layout of the effects' block of p). Adding an effect to the registry and running
+the generator is all the kernels need.
+
 Regenerate after changing the model terms:  python -m analytic.codegen
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, Callable
 
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
 MAX_UNROLLED = 4
 MODULE_PATH = Path(__file__).with_name("_unrolled.py")
+EFFECT_MODULE_PATH = Path(__file__).with_name("_effect_terms.py")
+
+
+def _registry():  # the generator reads the effect library; the generated kernels do not
+    from mbs_pendulum.effects import REGISTRY
+
+    return REGISTRY
+
+
+def _fields(n: int | None) -> tuple[Callable[[str, int | str], str], dict[str, str], str | None]:
+    """Kernel expressions of the effect fields: ``at(name, j)`` for a per-index field at
+    index j, scalar name -> expression, and the drive-lag field (None: no lag effect).
+    n None: the loop form (offsets o<k>, s<m> as local names), else numbers for n links."""
+    from mbs_pendulum.effects.kernel_source import kernel_layout
+
+    per, scalar = kernel_layout(_registry())
+    k_of = {f.name: k for k, f in enumerate(per)}
+    if n is None:
+        def at(name: str, j: int | str) -> str:
+            return f"p[o{k_of[name]} + {j}]"
+
+        sca = {f.name: f"p[s{m}]" for m, f in enumerate(scalar)}
+    else:
+        oX = 1 + n * n + 4 * n + 4
+
+        def at(name: str, j: int | str) -> str:
+            return f"p[{oX + 1 + k_of[name] * n + int(j)}]"
+
+        sca = {f.name: f"p[{oX + 1 + len(per) * n + m}]" for m, f in enumerate(scalar)}
+    lag = _lag_field()
+    return at, sca, (sca[lag] if lag in sca else at(lag, 0)) if lag else None
+
+
+def _lag_field() -> str | None:
+    """The kernel field of the drive-lag effect's time constant (None: no such effect)."""
+    from mbs_pendulum.effects.kernel_source import kernel_effects
+
+    lag = [c.kernel_field for e in kernel_effects(_registry()) if e.kernel_term == "drive_lag"
+           for c in e.kernel_coefficients()]
+    return lag[0] if lag else None
+
+
+def _terms(at: Callable[[str, int | str], str], j: int | str, phi: str, w: str, psi: str, psi_dot: str,
+           eps: str, load: str | None = None) -> list[Any]:
+    """The traced terms at index j: joint and link terms, or with ``load`` the bearing terms."""
+    from mbs_pendulum.effects.kernel_source import term_sources
+    from mbs_pendulum.effects.terms import Source, State
+
+    S = Source
+    state = State(phi=S(phi), w=S(w), psi=S(psi), psi_dot=S(psi_dot), eps=S(eps), t=S("t"),
+                  load=S(load) if load else None)
+    kinds = ("bearing",) if load else ("joint", "link")
+    return term_sources(_registry(), state, lambda name: at(name, j), kinds)
+
+
+def _lag_lines(lag: str | None, state: str, r0: str) -> list[str]:
+    """The drive lag: the drive applies the state tau_m = x[2n], tau_m' = (M_e - tau_m) / T_lag."""
+    if lag is None:
+        return []
+    return [f"if {lag} > 0.0:", f"    {r0} += x[{state}] - me  # the drive applies tau_m, not M_e",
+            f"    out[{state}] = (me - x[{state}]) / {lag}"]
+
+
+def _term_lines(terms: list[Any], acc: str, r: str, r_prev: str | None, prev_guard: str | None = None) -> list[str]:
+    """Add joint terms to M_R (acc, then r -= acc, r_prev += acc) and link terms to r."""
+    joint = [ts for ts in terms if ts.kind == "joint"]
+    lines: list[str] = []
+    if joint:
+        lines.append(f"{acc} = 0.0")
+        for ts in joint:
+            lines += [f"if {ts.guard}:  # {ts.effect}", f"    {acc} += {ts.expression}"]
+        lines.append(f"{r} -= {acc}")
+        if r_prev is not None and prev_guard is not None:
+            lines += [prev_guard, f"    {r_prev} += {acc}"]
+        elif r_prev is not None:
+            lines.append(f"{r_prev} += {acc}")
+    for ts in terms:
+        if ts.kind == "link":
+            lines += [f"if {ts.guard}:  # {ts.effect}", f"    {r} += {ts.expression}"]
+    return lines
+
+
+def _unrolled_effect_lines(n: int, oE: int) -> list[str]:
+    """The effect terms of the n-link unrolled kernel (u_j relative, w_j absolute velocity)."""
+    at, _, lag = _fields(n)
+    lines: list[str] = []
+    for j in range(n):
+        phi = f"x[{j}]" if j == 0 else f"(x[{j}] - x[{j - 1}])"
+        terms = _terms(at, j, phi, f"u{j}", f"x[{j}]", f"w{j}", f"p[{oE + j}]")
+        lines += _term_lines(terms, f"e{j}", f"r{j}", f"r{j - 1}" if j > 0 else None)
+    return lines + _lag_lines(lag, str(2 * n), "r0")
+
+
+_NB = '@nb.njit(cache=True, error_model="numpy", inline="always")'
+
+
+def effect_module_source() -> str:
+    """Source of analytic/_effect_terms.py: the layout of the effects' block of p and the
+    loop form of the effect terms (any n)."""
+    from mbs_pendulum.effects.kernel_source import kernel_layout
+
+    per, scalar = kernel_layout(_registry())
+    at, sca, lag = _fields(None)
+    K = len(per)
+    offsets = [f"    o{k} = oX + 1 + {k} * n" if k else "    o0 = oX + 1" for k in range(K)]
+    offsets += [f"    s{m} = oX + 1 + {K} * n + {m}" for m in range(len(scalar))]
+    offsets.append(f"    og = oX + 1 + {K} * n + {len(scalar)}  # gravity g [m/s^2]")
+    L: list[str] = [
+        f'"""Effect terms of the kernels (loop form) and the layout of their block of p. GENERATED by '
+        f'analytic.codegen (version {GENERATOR_VERSION}) from the effect registry: do not edit, run '
+        f'`python -m analytic.codegen`."""',
+        "# fmt: off\n# ruff: noqa\nimport numba as nb\nimport numpy as np\n",
+        "#: per-index fields of the effects' block of p: (name, default, amplitude, effect)",
+        "INDEX_FIELDS = (" + "".join(f"\n    ({f.name!r}, {f.default!r}, {f.amplitude!r}, {f.effect!r})," for f in per) + "\n)",
+        "#: scalar fields, after the per-index ones: (name, default, amplitude, effect)",
+        "SCALAR_FIELDS = (" + "".join(f"\n    ({f.name!r}, {f.default!r}, {f.amplitude!r}, {f.effect!r})," for f in scalar) + "\n)",
+        "#: the field whose positive value makes the drive torque a lag state (None: none)",
+        f"DRIVE_LAG_FIELD = {_lag_field()!r}",
+        "",
+        "",
+        _NB,
+        "def effect_forces(t, x, out, p, work, n, oX):",
+        '    """Add the joint and link terms to r (work[3n^2:3n^2+n]) and, with a drive lag, write',
+        '    tau_m\' into out[2n]."""',
+        "    wr = 3 * n * n",
+        "    oE = 1 + n * n + 2 * n",
+        "    oF = oE + 2 * n",
+        *offsets,
+        "    prev_w = 0.0",
+        "    prev_q = 0.0",
+        "    for j in range(n):",
+        "        psi = x[j]",
+        "        psi_dot = x[n + j]",
+        "        w = psi_dot - prev_w",
+        "        phi = psi - prev_q",
+        "        prev_w = psi_dot",
+        "        prev_q = psi",
+        "        eps = p[oE + j]",
+    ]
+    terms = _terms(at, "j", "phi", "w", "psi", "psi_dot", "eps")
+    L += ["        " + x for x in _term_lines(terms, "mr", "work[wr + j]", "work[wr + j - 1]", "if j > 0:")]
+    if lag is not None:
+        L += [f"    if {lag} > 0.0:", "        me = p[oF]", "        if p[oF + 1] != 0.0:",
+              "            me += p[oF + 1] * np.sin(p[oF + 2] * t + p[oF + 3])"]
+        L += ["    " + x for x in _lag_lines(lag, "2 * n", "work[wr]")[1:]]
+    bearing = _terms(at, "j", "phi", "w", "x[j]", "x[n + j]", "p[oE + j]", load="load")
+    guards = " or ".join(ts.guard for ts in bearing) or "False"
+    L += ["", "", _NB, "def bearing_on(p, n, oX):", '    """Whether a bearing term (it reads the reaction force) is on."""', *offsets,
+          "    for j in range(n):", f"        if {guards}:", "            return True", "    return False", "", ""]
+    L += [_NB, "def bearing_torques(t, x, p, acc, mr, n, oX):",
+          '    """M_Rj [N m] of the bearing terms into mr, the reaction forces F_j from the accelerations',
+          '    acc = psi_ddot (analytic.dynamics: F_j = sum_{i>=j} a_i e\'\'_i + m_j^tail sum_{i<j} l_i',
+          '    e\'\'_i + m_j^tail (0, g), a_i = M_i / g)."""',
+          "    oMg = 1 + n * n", "    oE = oMg + 2 * n", *offsets, "    g = p[og]"]
+    if bearing:
+        tail, ell = at("tail_mass_kg", "j"), at("length_m", "i")
+        L += ["    ex = np.empty(n)", "    ey = np.empty(n)", "    for i in range(n):",
+              "        c, s_ = np.cos(x[i]), np.sin(x[i])", "        w2 = x[n + i] * x[n + i]",
+              "        ex[i] = acc[i] * c - w2 * s_", "        ey[i] = acc[i] * s_ + w2 * c",
+              "    for j in range(n):", "        fx = 0.0", f"        fy = {tail} * g", "        for i in range(n):",
+              f"            coef = p[oMg + i] / g if i >= j else {tail} * {ell}",
+              "            fx += coef * ex[i]", "            fy += coef * ey[i]",
+              "        load = np.sqrt(fx * fx + fy * fy)",
+              "        w = x[n + j] - (x[n + j - 1] if j > 0 else 0.0)",
+              "        phi = x[j] - (x[j - 1] if j > 0 else 0.0)",
+              "        m = 0.0"]
+        bearing = _terms(at, "j", "phi", "w", "x[j]", "x[n + j]", "p[oE + j]", load="load")
+        for ts in bearing:
+            L += [f"        if {ts.guard}:  # {ts.effect}", f"            m += {ts.expression}"]
+        L += ["        mr[j] = m"]
+    else:
+        L += ["    for j in range(n):", "        mr[j] = 0.0"]
+    return "\n".join(x for x in L) + "\n"
 
 
 def rhs_source(n: int) -> str:
@@ -60,29 +240,11 @@ def rhs_source(n: int) -> str:
     a(f"    if p[{oF + 1}] != 0.0:")
     a(f"        me += p[{oF + 1}] * np.sin(p[{oF + 2}] * t + p[{oF + 3}])")
     a("    r0 += me")
-    # effects (see analytic.dynamics): Stribeck, joint stiffness, air drag, motor lag; the
-    # load-dependent friction needs accelerations and is left to the loop form
-    oX = oF + 4
-    oTs, oVs = oX + 1, oX + 1 + n
-    oKs, oP0, oD = oX + 1 + 5 * n, oX + 1 + 6 * n, oX + 1 + 7 * n
-    oLag = oX + 2 + 8 * n
-    a(f"    if p[{oX}] != 0.0:")
-    for j in range(n):
-        phi = f"x[{j}]" if j == 0 else f"(x[{j}] - x[{j - 1}])"
-        a(f"        e{j} = 0.0")
-        a(f"        if p[{oTs + j}] != 0.0:")
-        a(f"            v{j} = u{j} / p[{oVs + j}]")
-        a(f"            e{j} += p[{oTs + j}] * np.exp(-v{j} * v{j}) * TWO_OVER_PI * np.arctan(p[{oE + j}] * u{j})")
-        a(f"        if p[{oKs + j}] != 0.0:")
-        a(f"            e{j} += p[{oKs + j}] * ({phi} - p[{oP0 + j}])")
-        a(f"        r{j} -= e{j}")
-        if j > 0:
-            a(f"        r{j - 1} += e{j}")
-        a(f"        r{j} -= p[{oD + j}] * abs(w{j}) * w{j}")
-    a(f"        if p[{oLag}] > 0.0:")
-    a(f"            r0 += x[{2 * n}] - me")
-    a(f"            out[{2 * n}] = (me - x[{2 * n}]) / p[{oLag}]")
-
+    # effects (mbs_pendulum.effects, traced by effect_source): joint and link terms and the
+    # drive lag; a bearing term needs accelerations and is left to the loop form
+    a(f"    if p[{oF + 4}] != 0.0:")
+    for line in _unrolled_effect_lines(n, oE):
+        a("        " + line)
     def mij(i: int, j: int) -> str:
         return f"p[{oK + i * n + i}]" if i == j else f"C{min(i, j)}_{max(i, j)}"
 
@@ -110,7 +272,7 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
         f'"""Unrolled right-hand-side kernels, n = 1..{max_n}. GENERATED by analytic.codegen '
         f'(version {GENERATOR_VERSION}): do not edit, run `python -m analytic.codegen`."""\n',
         "# fmt: off\n# ruff: noqa\nimport numba as nb\nimport numpy as np\n\n"
-        "from .dynamics import rhs_into_loops\n\nTWO_OVER_PI = 2.0 / np.pi\n",
+        "from ._effect_terms import bearing_on\nfrom .dynamics import rhs_into_loops\n\nTWO_OVER_PI = 2.0 / np.pi\n",
     ]
     for n in range(1, max_n + 1):
         parts.append("\n\n" + rhs_source(n))
@@ -118,11 +280,9 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
              '    """dx/dt into out for any n: the unrolled kernel where there is one, else the loop form."""',
              "    n = int(p[0])",
              "    ox = 1 + n * n + 4 * n + 4",
-             "    if p[ox] != 0.0:  # load-dependent friction: only the loop form has it",
-             "        for j in range(n):",
-             "            if p[ox + 1 + 2 * n + j] != 0.0:",
-             "                rhs_into_loops(t, x, out, p, work)",
-             "                return"]
+             "    if p[ox] != 0.0 and bearing_on(p, n, ox):  # a bearing term: only the loop form has it",
+             "        rhs_into_loops(t, x, out, p, work)",
+             "        return"]
     for n in range(1, max_n + 1):
         kw = "if" if n == 1 else "elif"  # noqa: SIM108
         lines += [f"    {kw} n == {n}:", f"        rhs_into_{n}(t, x, out, p, work)"]
@@ -132,13 +292,15 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
 
 
 def main() -> None:
+    EFFECT_MODULE_PATH.write_text(effect_module_source())
     MODULE_PATH.write_text(module_source())
-    # numba checks only a cached function's own file: drop the package's compiled cache so
-    # callers of the kernels (the integrator) are recompiled against the new ones
-    stale = [f for f in (MODULE_PATH.parent / "__pycache__").glob("*.nb[ic]")]
+    # numba checks only a cached function's own file: drop the compiled caches of the
+    # project so callers of the kernels (integrator, variational equations) are recompiled
+    root = MODULE_PATH.parent.parent
+    stale = [f for pkg in ("analytic", "mbs_pendulum") for f in (root / pkg).rglob("__pycache__/*.nb[ic]")]
     for f in stale:
         f.unlink()
-    print(f"wrote {MODULE_PATH}; removed {len(stale)} cached numba files")
+    print(f"wrote {EFFECT_MODULE_PATH} and {MODULE_PATH}; removed {len(stale)} cached numba files")
 
 
 if __name__ == "__main__":

@@ -45,11 +45,11 @@ differences (``ChainModel.jacobian``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numba as nb
 import numpy as np
 
+from ._effect_terms import DRIVE_LAG_FIELD, INDEX_FIELDS, SCALAR_FIELDS, bearing_on, bearing_torques, effect_forces
 from .chain import Array, LumpedChain
 from .forcing import Forcing, NoForcing
 from .resistance import JointResistance
@@ -63,63 +63,93 @@ def base_size(n: int) -> int:
 
 
 def packed_size(n: int) -> int:
-    return base_size(n) + 1 + 9 * n + 2
+    return base_size(n) + 1 + len(INDEX_FIELDS) * n + len(SCALAR_FIELDS) + 1
 
 
-@dataclass(frozen=True)
+#: every field of ``Effects``, in packing order: per-index (n values), then scalar
+EFFECT_FIELDS = tuple(f[0] for f in INDEX_FIELDS + SCALAR_FIELDS)
+_DEFAULT = {f[0]: f[1] for f in INDEX_FIELDS + SCALAR_FIELDS}
+_AMPLITUDES = tuple(f[0] for f in INDEX_FIELDS + SCALAR_FIELDS if f[2])
+
+
 class Effects:
     """Optional model terms (see the module docstring), per joint j / link i, SI.
 
-    stribeck_torque_nm Ts_j [N m], stribeck_velocity_rad_s vs_j [rad/s]; load_friction_m mu_j [m]
-    with tail_mass_kg m_j^tail [kg] and length_m l_i [m] (from the physical chain);
+    The fields are those of the effect registry (``mbs_pendulum.effects``, written into
+    ``analytic._effect_terms`` by ``analytic.codegen``), given by name or in packing order:
+    e.g. stribeck_torque_nm Ts_j [N m], stribeck_velocity_rad_s vs_j [rad/s]; load_friction_m
+    mu_j [m] with tail_mass_kg m_j^tail [kg] and length_m l_i [m] (from the physical chain);
     joint_stiffness_nm_per_rad k_j, joint_rest_angle_rad phi0_j; air_drag_nms2 kd_i [N m s^2];
-    motor_lag_s T_lag [s]; gravity_mps2 g for the reaction force.
+    motor_lag_s T_lag [s]. A field not given is None (its default in the kernels); gravity_mps2
+    g for the reaction force. Immutable: the kernels' block is packed once.
     """
 
-    n: int
-    stribeck_torque_nm: Array | None = None
-    stribeck_velocity_rad_s: Array | None = None
-    load_friction_m: Array | None = None
-    tail_mass_kg: Array | None = None
-    length_m: Array | None = None
-    joint_stiffness_nm_per_rad: Array | None = None
-    joint_rest_angle_rad: Array | None = None
-    air_drag_nms2: Array | None = None
-    motor_lag_s: float = 0.0
-    gravity_mps2: float = 9.81
+    __slots__ = ("n", "gravity_mps2", "_values", "_packed_cache")
 
-    def vector(self, name: str, default: float = 0.0) -> Array:
+    def __init__(self, n: int, *args: Array | float | None, gravity_mps2: float = 9.81,
+                 **fields: Array | float | None) -> None:
+        if len(args) > len(EFFECT_FIELDS):
+            raise TypeError(f"Effects takes at most {len(EFFECT_FIELDS)} positional fields")
+        unknown = set(fields) - set(EFFECT_FIELDS)
+        if unknown:
+            raise TypeError(f"Effects has no field(s) {sorted(unknown)}; fields: {', '.join(EFFECT_FIELDS)}")
+        values = dict(zip(EFFECT_FIELDS, args))
+        for k, v in fields.items():
+            if k in values:
+                raise TypeError(f"Effects got field {k!r} twice")
+            values[k] = v
+        object.__setattr__(self, "n", int(n))
+        object.__setattr__(self, "gravity_mps2", float(gravity_mps2))
+        object.__setattr__(self, "_values", values)
+        object.__setattr__(self, "_packed_cache", None)
+
+    def __getattr__(self, name: str) -> Array | float | None:
+        if name in EFFECT_FIELDS:
+            v = self._values.get(name)
+            if v is None and name in _SCALAR_NAMES:
+                return _DEFAULT[name]
+            return v
+        raise AttributeError(f"Effects has no field {name!r}")
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError("Effects is immutable")
+
+    def __repr__(self) -> str:
+        on = {k: v for k, v in self._values.items() if v is not None}
+        return f"Effects(n={self.n}, {on})"
+
+    def vector(self, name: str, default: float | None = None) -> Array:
+        """A per-index field as (n,) (its kernel default, or ``default``, where not given)."""
         v = getattr(self, name)
-        return np.full(self.n, default) if v is None else np.broadcast_to(np.asarray(v, float), (self.n,)).copy()
+        d = _DEFAULT[name] if default is None else default
+        return np.full(self.n, d) if v is None else np.broadcast_to(np.asarray(v, float), (self.n,)).copy()
 
     @property
     def active(self) -> bool:
-        return bool(
-            np.any(self.vector("stribeck_torque_nm")) or np.any(self.vector("load_friction_m"))
-            or np.any(self.vector("joint_stiffness_nm_per_rad")) or np.any(self.vector("air_drag_nms2"))
-            or self.motor_lag_s > 0
-        )
+        """Whether any effect is on (a non-zero amplitude)."""
+        return any(np.any(np.asarray(getattr(self, k), float) != 0.0) for k in _AMPLITUDES
+                   if getattr(self, k) is not None)
 
     @property
     def n_extra_states(self) -> int:
-        """1 with motor lag (the drive torque tau_m [N m]), else 0."""
-        return 1 if self.motor_lag_s > 0 else 0
+        """1 with a drive lag (the drive torque tau_m [N m]), else 0."""
+        return 1 if DRIVE_LAG_FIELD is not None and float(getattr(self, DRIVE_LAG_FIELD) or 0.0) > 0 else 0
 
     def packed(self) -> Array:
-        """The effects' block of the kernels' parameter vector (computed once: Effects is frozen)."""
-        return self._packed
+        """The effects' block of the kernels' parameter vector (computed once)."""
+        if self._packed_cache is None:
+            object.__setattr__(self, "_packed_cache", self._pack())
+        return self._packed_cache
 
-    @cached_property
-    def _packed(self) -> Array:
+    def _pack(self) -> Array:
         if np.any(self.vector("load_friction_m")) and (self.tail_mass_kg is None or self.length_m is None):
             raise ValueError("load-dependent friction needs tail_mass_kg and length_m (a physical chain)")
-        return np.concatenate([
-            [1.0 if self.active else 0.0],
-            self.vector("stribeck_torque_nm"), self.vector("stribeck_velocity_rad_s", 0.1),
-            self.vector("load_friction_m"), self.vector("tail_mass_kg"), np.nan_to_num(self.vector("length_m")),
-            self.vector("joint_stiffness_nm_per_rad"), self.vector("joint_rest_angle_rad"),
-            self.vector("air_drag_nms2"), [0.0], [self.motor_lag_s, self.gravity_mps2],
-        ])
+        per = [np.nan_to_num(self.vector(f[0])) for f in INDEX_FIELDS]
+        scalar = [float(getattr(self, f[0])) for f in SCALAR_FIELDS]
+        return np.concatenate([[1.0 if self.active else 0.0], *per, scalar, [self.gravity_mps2]])
+
+
+_SCALAR_NAMES = frozenset(f[0] for f in SCALAR_FIELDS)
 
 
 def work_size(n: int) -> int:
@@ -237,10 +267,10 @@ def rhs_into_loops(t, x, out, p, work):
     oX = 1 + n * n + 4 * n + 4
     effects = p[oX] != 0.0
     if effects:
-        _effect_forces(t, x, out, p, work, n, oX)
+        effect_forces(t, x, out, p, work, n, oX)
     _cholesky_inplace(work, 0, n)
-    if effects and np.any(p[oX + 1 + 2 * n:oX + 1 + 3 * n] != 0.0):
-        _load_friction(x, p, work, n, oX)
+    if effects and bearing_on(p, n, oX):
+        _bearing_step(t, x, p, work, n, oX)
     else:
         _chol_solve_inplace(work, 0, n, work, wr)
     for i in range(n):
@@ -249,78 +279,22 @@ def rhs_into_loops(t, x, out, p, work):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _effect_forces(t, x, out, p, work, n, oX):
-    """Add Stribeck, stiffness, air drag and motor lag to r (work); write tau_m' into out[2n]."""
-    wr = 3 * n * n
-    oE = 1 + n * n + 2 * n
-    oF = oE + 2 * n
-    oTs, oVs = oX + 1, oX + 1 + n
-    oK, oP0, oD = oX + 1 + 5 * n, oX + 1 + 6 * n, oX + 1 + 7 * n
-    oLag = oX + 2 + 8 * n
-    prev_w = 0.0
-    prev_q = 0.0
-    for j in range(n):
-        w = x[n + j] - prev_w
-        phi = x[j] - prev_q
-        prev_w = x[n + j]
-        prev_q = x[j]
-        mr = 0.0
-        ts = p[oTs + j]
-        if ts != 0.0:
-            v = w / p[oVs + j]
-            mr += ts * np.exp(-v * v) * TWO_OVER_PI * np.arctan(p[oE + j] * w)
-        k = p[oK + j]
-        if k != 0.0:
-            mr += k * (phi - p[oP0 + j])
-        work[wr + j] -= mr
-        if j > 0:
-            work[wr + j - 1] += mr
-        kd = p[oD + j]
-        if kd != 0.0:
-            work[wr + j] -= kd * abs(x[n + j]) * x[n + j]
-    lag = p[oLag]
-    if lag > 0.0:
-        me = p[oF]
-        if p[oF + 1] != 0.0:
-            me += p[oF + 1] * np.sin(p[oF + 2] * t + p[oF + 3])
-        tau_m = x[2 * n]
-        work[wr] += tau_m - me  # the drive applies tau_m, not M_e
-        out[2 * n] = (me - tau_m) / lag
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _load_friction(x, p, work, n, oX):
-    """Solve for psi_ddot with the load-dependent dry friction (one fixed-point step).
+def _bearing_step(t, x, p, work, n, oX):
+    """Solve for psi_ddot with the bearing terms (they read the reaction forces, which read
+    psi_ddot): one fixed-point step, accelerations without them, then with them.
 
     work holds the Cholesky factor and r; on return work[r] is psi_ddot.
     """
     wr = 3 * n * n
-    oMg = 1 + n * n
-    oE = oMg + 2 * n
-    oMu, oTail, oL = oX + 1 + 2 * n, oX + 1 + 3 * n, oX + 1 + 4 * n
-    g = p[oX + 3 + 8 * n]
     r0 = work[wr:wr + n].copy()
     acc = r0.copy()
     _chol_solve_inplace(work, 0, n, acc, 0)
-    ex = np.empty(n)
-    ey = np.empty(n)
-    for i in range(n):
-        c, s_ = np.cos(x[i]), np.sin(x[i])
-        w2 = x[n + i] * x[n + i]
-        ex[i] = acc[i] * c - w2 * s_
-        ey[i] = acc[i] * s_ + w2 * c
+    mr = np.empty(n)
+    bearing_torques(t, x, p, acc, mr, n, oX)
     for j in range(n):
-        fx = 0.0
-        fy = p[oTail + j] * g
-        for i in range(n):
-            coef = p[oMg + i] / g if i >= j else p[oTail + j] * p[oL + i]
-            fx += coef * ex[i]
-            fy += coef * ey[i]
-        w = x[n + j] - (x[n + j - 1] if j > 0 else 0.0)
-        mr = p[oMu + j] * np.sqrt(fx * fx + fy * fy) * TWO_OVER_PI * np.arctan(p[oE + j] * w)
-        r0[j] -= mr
+        r0[j] -= mr[j]
         if j > 0:
-            r0[j - 1] += mr
+            r0[j - 1] += mr[j]
     _chol_solve_inplace(work, 0, n, r0, 0)
     for i in range(n):
         work[wr + i] = r0[i]

@@ -5,10 +5,8 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from ..spec_types import PerJointNonNeg, Strict
-from .base import Coefficient, Effect, Motion
+from .base import Coefficient, Effect
 
 
 class AirDragSpec(Strict):
@@ -19,13 +17,13 @@ class AirDragSpec(Strict):
 
 class AirDrag(Effect):
     name = "air_drag"
+    offer_order = 40
     key = "link"
     equation = "tau_i += -kd_i |psi_dot_i| psi_dot_i"
     spec = AirDragSpec
     coefficients = (Coefficient("kd", "N m s^2", "kd_nms2", "air_drag_nms2", upper=0.05, scale=1e-4),)
 
-    def lhs_torques(self, eff, m: Motion):
-        kd = eff.vector("air_drag_nms2")
-        if not np.any(kd):
-            return None, None
-        return None, kd * np.abs(m.psi_dot) * m.psi_dot
+    kernel_term = "link"
+
+    def torque(self, s, c, ops):
+        return -c.kd * ops.abs(s.psi_dot) * s.psi_dot

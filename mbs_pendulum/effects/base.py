@@ -10,12 +10,21 @@ An ``Effect`` declares, once,
   value when the term is off, bounds, typical size), the field of the YAML block and the
   field of ``analytic.dynamics.Effects`` that the kernels read.
 
+- its term in the equations of motion, written once as ``torque(s, c, ops)`` (see
+  ``terms``) and of one ``kernel_term`` kind: ``"joint"`` (added to the joint resistance
+  M_Rj), ``"link"`` (a torque tau_i on the absolute angle i), ``"bearing"`` (added to M_Rj,
+  reads the reaction force |F_j| of the joint), ``"drive_lag"`` (the drive torque becomes a
+  first-order-lag state), or None (a measurement or forcing term).
+
 From that declaration the generic methods below build the kernels' ``Effects`` fields from
 a config block (``build``), list the terms a config declares with their values
 (``declared``), map identified values back to the kernels (``kernel_fields``) and to a YAML
-block (``yaml_block``), and give the identification parameters (``parameters``). An effect
-whose coefficients do not live in ``Effects`` (a sensor offset, the drive's asymmetry)
-overrides the methods that read or write them.
+block (``yaml_block``), give the identification parameters (``parameters``) and the
+equation-error regressor (``lhs_torques``). ``analytic.codegen`` traces ``torque`` into the
+compiled kernels and ``engines.exudyn.forces`` evaluates it as the Exudyn term, so an
+effect of a ``joint``, ``link`` or ``bearing`` kind is this one module. An effect whose
+coefficients do not live in ``Effects`` (a sensor offset, the drive's asymmetry) overrides
+the methods that read or write them.
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ from typing import TYPE_CHECKING, Any, Callable, ClassVar
 import numpy as np
 
 from ..errors import ConfigError
+from .terms import NUMPY_OPS, Coefficients, State
 
 if TYPE_CHECKING:
     from analytic import LumpedChain, PhysicalChain
@@ -64,6 +74,18 @@ class Coefficient:
     group: str = "effect"
     fd_step: float | None = None
     amplitude: bool = True
+    #: the name ``torque`` reads it by (``c.<symbol>``); default: the prefix without a trailing _
+    symbol: str | None = None
+
+    @property
+    def sym(self) -> str:
+        return self.symbol or self.prefix.rstrip("_")
+
+    @property
+    def kernel_default(self) -> float:
+        """The kernels' value where the config does not set it: 0 for an amplitude, ``off``
+        for a shape coefficient."""
+        return 0.0 if self.amplitude else float(self.off)
 
 
 @dataclass
@@ -86,7 +108,7 @@ class Motion:
     array is (N samples, n): absolute angles psi [rad], their rates psi_dot [rad/s] and
     accelerations psi_ddot [rad/s^2], relative velocities w and angles phi, c = cos psi,
     s = sin psi, v2 = psi_dot^2, dry_shape = (2/pi) arctan(eps_j w_j); K [kg m^2] and
-    Mg [N m] the lumped set."""
+    Mg [N m] the lumped set, eps [s/rad] (n,) the joints' regularisation."""
 
     psi: np.ndarray
     psi_dot: np.ndarray
@@ -99,10 +121,31 @@ class Motion:
     dry_shape: np.ndarray
     K: np.ndarray
     Mg: np.ndarray
+    eps: np.ndarray
 
     @property
     def n(self) -> int:
         return int(self.K.shape[0])
+
+    def bearing_force(self, eff: "Effects") -> np.ndarray:
+        """|F_j| [N], (N, n): the reaction force in joint j (``analytic.dynamics``) with the
+        measured psi_ddot exactly (the simulation kernel takes one fixed-point step, O(mu^2) off),
+
+            F_j = sum_{i>=j} a_i e''_i + m_j^tail sum_{i<j} l_i e''_i + m_j^tail (0, g),
+
+        a_i = M_i / g, e''_i = psi_ddot_i (cos psi_i, sin psi_i) - psi_dot_i^2 (sin psi_i, -cos psi_i)."""
+        if eff.tail_mass_kg is None or eff.length_m is None:
+            raise ValueError("load-dependent friction needs tail_mass_kg and length_m (a physical chain)")
+        n, g = self.n, float(eff.gravity_mps2)
+        tail = eff.vector("tail_mass_kg")
+        ell = np.nan_to_num(eff.vector("length_m"))
+        ex = self.psi_ddot * self.c - self.v2 * self.s  # e''_i, world x and y (y up)
+        ey = self.psi_ddot * self.s + self.v2 * self.c
+        coef = np.where(np.arange(n)[None, :] >= np.arange(n)[:, None], (self.Mg / g)[None, :],
+                        tail[:, None] * ell[None, :])
+        fx = ex @ coef.T
+        fy = ey @ coef.T + tail * g
+        return np.hypot(fx, fy)
 
 
 def per_index(values: float | list[float], n: int, where: str, source: str | None) -> np.ndarray:
@@ -125,6 +168,23 @@ class Effect:
     equation: ClassVar[str] = ""
     spec: ClassVar[type | None] = None
     coefficients: ClassVar[tuple[Coefficient, ...]] = ()
+    #: the kind of term in the equations of motion (module docstring); None: none
+    kernel_term: ClassVar[str | None] = None
+    #: the registry's order (candidates are offered in it; joint, link, then channel terms)
+    offer_order: ClassVar[int] = 100
+    #: kernel fields the term reads besides its coefficients: (name, default), per index
+    context_fields: ClassVar[tuple[tuple[str, float], ...]] = ()
+
+    def torque(self, s: State, c: Any, ops: Any) -> Any:
+        """The term at one joint/link: M_Rj added to the joint resistance ("joint",
+        "bearing", which also reads ``s.load`` = |F_j| [N]) or tau_i on the absolute angle
+        ("link") [N m], from the local state ``s`` and the coefficients ``c.<symbol>``, with
+        the elementary functions of ``ops`` (``terms``). Written once, it is traced into
+        the kernels, evaluated by Exudyn and used as the equation-error regressor."""
+        raise NotImplementedError(f"{self.name} has no torque term")
+
+    def kernel_coefficients(self) -> tuple[Coefficient, ...]:
+        return tuple(c for c in self.coefficients if c.kernel_field is not None)
 
     # --- identification
     def parameter_name(self, c: Coefficient, index: int) -> str:
@@ -175,8 +235,19 @@ class Effect:
     def lhs_torques(self, eff: "Effects", m: Motion) -> tuple[np.ndarray | None, np.ndarray | None]:
         """The term in the left-hand side of the equations of motion on a measured motion:
         (a joint torque added to M_Rj, a torque on the absolute angle i), each (N, n) [N m]
-        or None. Default: none (a measurement or drive term)."""
-        return None, None
+        or None: ``torque`` on the samples (a link torque tau_i enters the left-hand side
+        as -tau_i). None for a measurement or drive term, or where the term is off."""
+        if self.kernel_term not in ("joint", "link", "bearing"):
+            return None, None
+        coef = {c.sym: eff.vector(c.kernel_field, c.kernel_default) for c in self.kernel_coefficients()}
+        amps = [coef[c.sym] for c in self.kernel_coefficients() if c.amplitude]
+        if not any(np.any(a) for a in amps):
+            return None, None
+        load = m.bearing_force(eff) if self.kernel_term == "bearing" else None
+        s = State(phi=m.phi, w=m.w, psi=m.psi, psi_dot=m.psi_dot, eps=m.eps, load=load)
+        tau = self.torque(s, Coefficients(coef), NUMPY_OPS)
+        tau = np.broadcast_to(tau, m.psi.shape)
+        return (None, -tau) if self.kernel_term == "link" else (tau, None)
 
     # --- identified values -> kernels, YAML
     def kernel_fields(self, values: dict[str, float], indices: list[int], n: int) -> dict[str, Any]:

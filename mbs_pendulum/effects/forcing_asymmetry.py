@@ -14,6 +14,7 @@ from .base import Coefficient, Effect
 
 class ForcingAsymmetry(Effect):
     name = "forcing_asymmetry"
+    offer_order = 70
     key = "channel"
     global_term = True
     equation = "M_e = q u + dq |u|"

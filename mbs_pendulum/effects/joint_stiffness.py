@@ -9,10 +9,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from ..spec_types import PerJoint, Strict
-from .base import Coefficient, Effect, Motion
+from .base import Coefficient, Effect
 
 
 class StiffnessSpec(Strict):
@@ -24,6 +22,7 @@ class StiffnessSpec(Strict):
 
 class JointStiffness(Effect):
     name = "joint_stiffness"
+    offer_order = 30
     key = "joint"
     equation = "M_Rj += k_j (phi_j - phi0_j)"
     spec = StiffnessSpec
@@ -33,8 +32,7 @@ class JointStiffness(Effect):
                     scale=0.05, amplitude=False),
     )
 
-    def lhs_torques(self, eff, m: Motion):
-        k = eff.vector("joint_stiffness_nm_per_rad")
-        if not np.any(k):
-            return None, None
-        return k * (m.phi - eff.vector("joint_rest_angle_rad")), None
+    kernel_term = "joint"
+
+    def torque(self, s, c, ops):
+        return c.k * (s.phi - c.phi0)

@@ -2,10 +2,10 @@
 
     M_Rj += mu_j |F_j| (2/pi) arctan(eps_j w_j)      [N m],  mu_j [m]
 
-F_j [N] the reaction force in joint j (closed form in ``analytic.dynamics``), which needs
-the tail masses m_j^tail [kg] and lengths l_i [m] of a physical chain. On a measured motion
-(equation error) F_j is evaluated with the measured psi_ddot exactly (the simulation kernel
-takes one fixed-point step, O(mu^2) off).
+F_j [N] the reaction force in joint j (closed form in ``analytic.dynamics``, ``s.load``
+here), which needs the tail masses m_j^tail [kg] and lengths l_i [m] of a physical chain. On
+a measured motion (equation error) F_j is evaluated with the measured psi_ddot exactly
+(``Motion.bearing_force``; the simulation kernel takes one fixed-point step, O(mu^2) off).
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 
 from ..spec_types import PerJointNonNeg, Strict
-from .base import BuildContext, Coefficient, Effect, Motion
+from .base import BuildContext, Coefficient, Effect
+from .terms import TWO_OVER_PI
 
 
 class LoadFrictionSpec(Strict):
@@ -26,10 +27,14 @@ class LoadFrictionSpec(Strict):
 
 class LoadDependentFriction(Effect):
     name = "load_dependent_friction"
+    offer_order = 20
     key = "joint"
     equation = "M_Rj += mu_j |F_j| (2/pi) arctan(eps_j w_j)"
     spec = LoadFrictionSpec
     coefficients = (Coefficient("mu", "m", "mu_m", "load_friction_m", upper=0.01, scale=1e-3),)
+    kernel_term = "bearing"
+    #: the reaction force needs the tail masses m_j^tail [kg] and lengths l_i [m]
+    context_fields = (("tail_mass_kg", 0.0), ("length_m", 0.0))
 
     def build(self, block: Any, ctx: BuildContext) -> None:
         from analytic import physical_from_lumped
@@ -40,20 +45,5 @@ class LoadDependentFriction(Effect):
         ctx.kernel["tail_mass_kg"] = np.cumsum(ctx.physical.mass_kg[::-1])[::-1]
         ctx.kernel["length_m"] = ctx.physical.length_m
 
-    def lhs_torques(self, eff, m: Motion):
-        mu = eff.vector("load_friction_m")
-        if not np.any(mu):
-            return None, None
-        if eff.tail_mass_kg is None or eff.length_m is None:
-            raise ValueError("load-dependent friction needs tail_mass_kg and length_m (a physical chain)")
-        n, g = m.n, float(eff.gravity_mps2)
-        tail = eff.vector("tail_mass_kg")
-        ell = np.nan_to_num(eff.vector("length_m"))
-        ex = m.psi_ddot * m.c - m.v2 * m.s  # e''_i, world x and y (y up)
-        ey = m.psi_ddot * m.s + m.v2 * m.c
-        # F_j = sum_i coef_ji e''_i + tail_j (0, g), coef_ji = a_i (i >= j) else tail_j l_i
-        coef = np.where(np.arange(n)[None, :] >= np.arange(n)[:, None], (m.Mg / g)[None, :],
-                        tail[:, None] * ell[None, :])
-        fx = ex @ coef.T
-        fy = ey @ coef.T + tail * g
-        return mu * np.hypot(fx, fy) * m.dry_shape, None
+    def torque(self, s, c, ops):
+        return c.mu * s.load * TWO_OVER_PI * ops.atan(s.eps * s.w)

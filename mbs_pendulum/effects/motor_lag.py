@@ -20,9 +20,13 @@ class MotorLagSpec(Strict):
 
 class MotorLag(Effect):
     name = "motor_lag"
+    offer_order = 60
     key = "channel"
     global_term = True
     equation = "tau_m' = (M_e(t) - tau_m) / T_lag"
     spec = MotorLagSpec
     coefficients = (Coefficient("T_lag", "s", "time_constant_s", "motor_lag_s", off=1e-4, lower=1e-4, upper=0.5,
                                 scale=5e-3, fd_step=2e-4),)
+    #: the drive torque tau_m is a state of the kernels (``analytic.dynamics``); the Exudyn
+    #: chain carries it in closed form per segment (``engines.exudyn.forces``)
+    kernel_term = "drive_lag"

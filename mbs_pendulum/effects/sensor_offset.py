@@ -16,6 +16,7 @@ class SensorOffsetSpec(Strict):
 
 class SensorOffset(Effect):
     name = "sensor_offset"
+    offer_order = 50
     key = "channel"
     equation = "y_k = psi_k + delta_k"
     spec = SensorOffsetSpec

@@ -11,10 +11,9 @@ from __future__ import annotations
 
 from typing import Union
 
-import numpy as np
-
 from ..spec_types import PerJointNonNeg, PosFloat, Strict
-from .base import Coefficient, Effect, Motion
+from .base import Coefficient, Effect
+from .terms import TWO_OVER_PI
 
 
 class StribeckSpec(Strict):
@@ -26,6 +25,7 @@ class StribeckSpec(Strict):
 
 class Stribeck(Effect):
     name = "stribeck"
+    offer_order = 10
     key = "joint"
     equation = "M_Rj += Ts_j exp(-(w_j/vs_j)^2) (2/pi) arctan(eps_j w_j)"
     spec = StribeckSpec
@@ -35,9 +35,8 @@ class Stribeck(Effect):
                     scale=0.1, amplitude=False),
     )
 
-    def lhs_torques(self, eff, m: Motion):
-        ts = eff.vector("stribeck_torque_nm")
-        if not np.any(ts):
-            return None, None
-        vs = eff.vector("stribeck_velocity_rad_s", 0.1)
-        return ts * np.exp(-((m.w / vs) ** 2)) * m.dry_shape, None
+    kernel_term = "joint"
+
+    def torque(self, s, c, ops):
+        v = s.w / c.vs
+        return c.Ts * ops.exp(-(v * v)) * TWO_OVER_PI * ops.atan(s.eps * s.w)

@@ -62,7 +62,7 @@ def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array) ->
         from ..effects.base import Motion
 
         m = Motion(psi, psi_dot, psi_ddot, w, relative_velocity(psi), c, s, v2,
-                   TWO_OVER_PI * np.arctan(model.resistance.eps_s * w), K, Mg)
+                   TWO_OVER_PI * np.arctan(model.resistance.eps_s * w), K, Mg, np.asarray(model.resistance.eps_s, float))
         for effect in REGISTRY.values():
             joint, absolute = effect.lhs_torques(eff, m)
             if joint is not None:

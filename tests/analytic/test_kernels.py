@@ -7,13 +7,17 @@ import pytest
 
 from analytic import ChainModel, JointResistance, SineForcing, lumped_from_physical
 from analytic._unrolled import rhs_into
-from analytic.codegen import MODULE_PATH, module_source
+from analytic.codegen import EFFECT_MODULE_PATH, MODULE_PATH, effect_module_source, module_source
 from analytic.dynamics import Effects, rhs_into_loops, work_size
 from tests.conftest import random_chain
 
 
 def test_committed_module_is_up_to_date() -> None:
     assert MODULE_PATH.read_text() == module_source(), "run: python -m analytic.codegen"
+
+
+def test_committed_effect_terms_are_the_registry_s() -> None:
+    assert EFFECT_MODULE_PATH.read_text() == effect_module_source(), "run: python -m analytic.codegen"
 
 
 @pytest.mark.parametrize("effects", [False, True])

@@ -135,7 +135,7 @@ class ExudynChain:
         self._effects: EffectParameters | None = None  # the instance the effect user functions read
         self._effect_forces: dict[Any, Any] = {}  # signature (or "python") -> user function, kept alive
         self._active_symbolic: SymbolicForce | None = None  # the effect SymbolicForce in use
-        self._installed: tuple[bool, ...] | None = None
+        self._installed: tuple[str, ...] | None = None
         self.symbolic = False
         if effects is not None:
             self._install_effect_force(effects)
@@ -224,8 +224,9 @@ class ExudynChain:
     def _install_effect_force(self, effects: EffectParameters) -> None:
         """Set (or update in place) the user function with the effect terms of ``effects``.
 
-        Symbolic for Stribeck, stiffness, air drag and motor lag; Python with load friction
-        or when symbolic=False. One function per set of groups, built on first use and kept.
+        Symbolic for the joint and link terms and the motor lag; Python with a bearing term
+        (load friction) or when symbolic=False. One function per set of effects that are on,
+        built on first use and kept.
         """
         if self._effects is None:
             self._effects = effects
@@ -276,7 +277,7 @@ class ExudynChain:
 
     @property
     def _lag_on(self) -> bool:
-        return self._installed is not None and self._installed[4]
+        return self._installed is not None and "lag" in self._installed
 
     # ---------------------------------------------------------------- running
 

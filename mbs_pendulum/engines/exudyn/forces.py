@@ -18,19 +18,22 @@ accuracy.
 
 Model effects (``analytic.dynamics.Effects``)
 ---------------------------------------------
-With w_j = q_dot_j, phi_j = q_j and psi_dot_i = q_dot_1 + ... + q_dot_i, the effect terms
-enter Q with the signs and definitions of ``analytic.dynamics``: joint torques act on q_j
-directly, a torque tau_i on the ABSOLUTE angle i maps to Q = T^T tau, Q_j = sum_{i>=j} tau_i:
+Each effect of the registry (``mbs_pendulum.effects``) writes its term once
+(``Effect.torque``); here it is evaluated on Exudyn symbolic expressions (C++-evaluated) or,
+in the Python user function, on floats. With w_j = q_dot_j, phi_j = q_j and psi_dot_i =
+q_dot_1 + ... + q_dot_i, the terms enter Q with the signs of ``analytic.dynamics``: a joint
+term M_Rj acts on q_j directly, Q_j -= M_Rj; a torque tau_i on the ABSOLUTE angle i (a link
+term) maps to Q = T^T tau, Q_j += sum_{i>=j} tau_i. For the library:
 
     Stribeck    Q_j -= Ts_j exp(-(w_j / vs_j)^2) (2/pi) arctan(eps_j w_j)     [symbolic]
     stiffness   Q_j -= k_j (q_j - phi0_j)                                     [symbolic]
     air drag    Q_j += sum_{i>=j} -kd_i |psi_dot_i| psi_dot_i                 [symbolic]
     motor lag   the drive torque on q_1 is tau_m(t) instead of M_e(t)       [symbolic, closed form]
-    load fric.  Q_j -= mu_j |F_j| (2/pi) arctan(eps_j w_j)                    [Python]
+    load fric.  Q_j -= mu_j |F_j| (2/pi) arctan(eps_j w_j)                    [Python: a bearing term]
 
-An effect group that is on enters the expression for every joint/link (a zero parameter
-gives a zero term; Ts_j = 0 uses vs_j = 1 to avoid 0/0); with no effect on, the user
-function is exactly the one above.
+An effect that is on enters the expression for every joint/link (a zero amplitude gives a
+zero term; its shape coefficients are 1 there, so there is no 0/0); with no effect on, the
+user function is exactly the one above.
 
 Motor lag, tau_m' = (M_e(t) - tau_m) / T_lag, tau_m(t0) = M_e(t0) (or x0[2n]): the ODE is
 linear and on a segment [a, b] between switches M_e = tau_seg + q sin(omega t + phi), so
@@ -44,7 +47,7 @@ user force (the sine variables hold A and phi - delta, plus the transient C exp(
 and a set per segment), not an extra ODE1 coordinate; tau_m is carried exactly across
 switches and returned as the last column of x (2n + 1 columns), like analytic's extra state.
 
-Load-dependent friction takes analytic's one fixed-point step: Q0 = Q without the load term,
+A bearing term (load-dependent friction) takes analytic's one fixed-point step: Q0 = Q without the load term,
 the accelerations without it q_ddot0 = -M(q)^{-1} LHS(q, q_dot, t) from the ENGINE
 (``mbs.ComputeItem(tree, MassMatrix)`` and ``(tree, ODE2LHS)`` at the solver's stage state;
 ODE2LHS calls the user function again, and that nested call returns Q0), psi_ddot0 = T q_ddot0,
@@ -53,8 +56,8 @@ ODE2LHS calls the user function again, and that nested call returns Q0), psi_ddo
     e''_i = psi_ddot0_i (cos psi_i, sin psi_i) - psi_dot_i^2 (sin psi_i, -cos psi_i),
 
 with a_i = M_i / g (M_i of the lumped set), m_j^tail, l_i and g from ``Effects``, and then
-Q_j = Q0_j - mu_j |F_j| (2/pi) arctan(eps_j w_j). It needs the mass matrix, so with load
-friction on the whole user function is the Python one (``symbolic`` is then False).
+Q_j = Q0_j - M_Rj(|F_j|), e.g. mu_j |F_j| (2/pi) arctan(eps_j w_j). It needs the mass matrix,
+so with a bearing term on the whole user function is the Python one (``symbolic`` is then False).
 
 Forcing asymmetry (``asymmetry_nm`` of the square wave / recorded control) is part of the
 piecewise-constant level tau_seg = ``segment_value`` and needs nothing else.
@@ -71,7 +74,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from analytic import ChainModel
+from analytic._effect_terms import DRIVE_LAG_FIELD
 from analytic.dynamics import Effects
+
+from ...effects import REGISTRY
+from ...effects.base import Effect
+from ...effects.terms import MATH_OPS, Coefficients, State, exudyn_ops
 
 TWO_OVER_PI = 2.0 / math.pi
 
@@ -123,27 +131,42 @@ def lagged_sine(q: float, omega: float, phi: float, lag_s: float) -> tuple[float
 
 
 @dataclass
-class EffectParameters:
-    """The terms of ``analytic.dynamics.Effects`` in the engine's form (module docstring), SI,
-    as Python floats; the group switches fix the structure of the user function.
+class EffectTerm:
+    """One effect of the registry that is on, in the engine's form: its coefficients by
+    symbol, one float per joint/link (a shape coefficient is 1 where the term is off, so a
+    zero term never divides by zero)."""
 
-    a_i = M_i / g [kg m] (lumped M, g of Effects), tail = m_j^tail [kg], ell = l_i [m] (NaN -> 0)
-    as in analytic's load-friction kernel; vs_j = 1 where Ts_j = 0 (zero term, no 0/0).
-    ``lag_c`` [N m] and ``lag_a`` [s] are the motor-lag transient C exp(-(t - a)/T_lag) of the
-    current segment.
+    effect: Effect
+    coefficients: dict[str, list[float]]
+
+    @property
+    def kind(self) -> str:
+        return str(self.effect.kernel_term)
+
+    def at(self, j: int) -> Coefficients:
+        return Coefficients({k: v[j] for k, v in self.coefficients.items()})
+
+    def on_at(self, j: int) -> bool:
+        return any(self.coefficients[c.sym][j] != 0.0 for c in self.effect.kernel_coefficients() if c.amplitude)
+
+    def variable_names(self, j: int) -> dict[str, str]:
+        """symbol -> name of the Exudyn symbolic variable at joint/link j."""
+        return {k: f"{self.effect.name}.{k}{j}" for k in self.coefficients}
+
+
+@dataclass
+class EffectParameters:
+    """The effects of ``analytic.dynamics.Effects`` in the engine's form (module docstring),
+    SI, as Python floats; ``signature`` (the effects that are on) fixes the structure of the
+    user function.
+
+    ``terms``: the joint, link and bearing terms that are on, in registry order. a_i = M_i / g
+    [kg m] (lumped M, g of Effects), tail = m_j^tail [kg], ell = l_i [m] (NaN -> 0) as in
+    analytic's bearing kernel. ``lag_s`` [s] the motor lag (0: none); ``lag_c`` [N m] and
+    ``lag_a`` [s] its transient C exp(-(t - a)/T_lag) on the current segment.
     """
 
-    stribeck: bool
-    stiffness: bool
-    drag: bool
-    load: bool
-    lag: bool
-    ts: list[float]
-    vs: list[float]
-    k: list[float]
-    phi0: list[float]
-    kd: list[float]
-    mu: list[float]
+    terms: list[EffectTerm]
     tail: list[float]
     ell: list[float]
     a: list[float]
@@ -159,45 +182,59 @@ class EffectParameters:
         if e is None or not e.active:
             return None
         e.packed()  # analytic's validation (load friction needs tail masses and lengths)
-        ts, vs = e.vector("stribeck_torque_nm"), e.vector("stribeck_velocity_rad_s", 0.1)
-        vs = np.where(ts != 0.0, vs, 1.0)
-        mu = e.vector("load_friction_m")
-        k, kd = e.vector("joint_stiffness_nm_per_rad"), e.vector("air_drag_nms2")
+        terms = []
+        for effect in REGISTRY.values():
+            if effect.kernel_term not in ("joint", "link", "bearing"):
+                continue
+            coef = effect.kernel_coefficients()
+            vals = {c.sym: e.vector(c.kernel_field) for c in coef}
+            on = np.zeros(e.n, dtype=bool)
+            for c in coef:
+                if c.amplitude:
+                    on |= vals[c.sym] != 0.0
+            if not on.any():
+                continue
+            for c in coef:
+                if not c.amplitude:
+                    vals[c.sym] = np.where(on, vals[c.sym], 1.0)
+            terms.append(EffectTerm(effect, {k: _floats(v) for k, v in vals.items()}))
         g = float(e.gravity_mps2)
-
-        def fl(v: ArrayLike) -> list[float]:
-            return [float(x) for x in np.asarray(v, float)]
-
-        return cls(
-            stribeck=bool(np.any(ts)), stiffness=bool(np.any(k)), drag=bool(np.any(kd)),
-            load=bool(np.any(mu)), lag=float(e.motor_lag_s) > 0.0,
-            ts=fl(ts), vs=fl(vs), k=fl(k), phi0=fl(e.vector("joint_rest_angle_rad")), kd=fl(kd), mu=fl(mu),
-            tail=fl(e.vector("tail_mass_kg")), ell=fl(np.nan_to_num(e.vector("length_m"))),
-            a=fl(np.asarray(model.lumped.M, float) / g), g=g, lag_s=float(e.motor_lag_s),
-        )
+        lag = float(getattr(e, DRIVE_LAG_FIELD)) if DRIVE_LAG_FIELD is not None else 0.0
+        return cls(terms, tail=_floats(e.vector("tail_mass_kg")), ell=_floats(np.nan_to_num(e.vector("length_m"))),
+                   a=_floats(np.asarray(model.lumped.M, float) / g), g=g, lag_s=max(lag, 0.0))
 
     @property
-    def signature(self) -> tuple[bool, bool, bool, bool, bool]:
-        """Which effect groups are on: (stribeck, stiffness, drag, load, lag)."""
-        return (self.stribeck, self.stiffness, self.drag, self.load, self.lag)
+    def load(self) -> bool:
+        """A bearing term is on (it needs the engine's accelerations: the Python function)."""
+        return any(t.kind == "bearing" for t in self.terms)
+
+    @property
+    def lag(self) -> bool:
+        return self.lag_s > 0.0
+
+    @property
+    def signature(self) -> tuple[str, ...]:
+        """Which effects are on (their names, plus "lag" with a motor lag)."""
+        return tuple(t.effect.name for t in self.terms) + (("lag",) if self.lag else ())
 
     def assign(self, other: "EffectParameters") -> None:
         """Copy other's values into this instance (user functions hold a reference to it)."""
         self.__dict__.update(other.__dict__)
 
     def values(self) -> dict[str, float]:
-        """Named scalar values of the symbolic variables of the groups that are on."""
+        """Named scalar values of the symbolic variables of the effects that are on."""
         out: dict[str, float] = {}
-        for j in range(len(self.ts)):
-            if self.stribeck:
-                out[f"Ts{j}"], out[f"vs{j}"] = self.ts[j], self.vs[j]
-            if self.stiffness:
-                out[f"k{j}"], out[f"phi0{j}"] = self.k[j], self.phi0[j]
-            if self.drag:
-                out[f"kd{j}"] = self.kd[j]
+        for term in self.terms:
+            for j in range(len(self.a)):
+                for k, name in term.variable_names(j).items():
+                    out[name] = term.coefficients[k][j]
         if self.lag:
             out["lagc"], out["laga"], out["laginv"] = self.lag_c, self.lag_a, 1.0 / self.lag_s
         return out
+
+
+def _floats(v: ArrayLike) -> list[float]:
+    return [float(x) for x in np.asarray(v, float)]
 
 
 # --------------------------------------------------------------------------------------
@@ -235,28 +272,23 @@ def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: 
         T, eps, c = p.dry_torque_nm, p.eps_s, p.viscous_nms
         n = len(q_t)
         out = [-(T[j] * TWO_OVER_PI * atan(eps[j] * w) + c[j] * w) for j, w in enumerate(q_t)]
-        if e.stribeck:
-            ts, vs = e.ts, e.vs
-            for j in range(n):
-                if ts[j] != 0.0:
-                    w = q_t[j]
-                    v = w / vs[j]
-                    out[j] -= ts[j] * exp(-v * v) * TWO_OVER_PI * atan(eps[j] * w)
-        if e.stiffness:
-            k, phi0 = e.k, e.phi0
-            for j in range(n):
-                out[j] -= k[j] * (q[j] - phi0[j])
-        if e.drag:
-            kd = e.kd
-            tau = []
-            pd = 0.0
-            for i in range(n):
-                pd += q_t[i]
-                tau.append(-kd[i] * abs(pd) * pd)
-            acc = 0.0
-            for j in range(n - 1, -1, -1):
-                acc += tau[j]
-                out[j] += acc
+        tau = [0.0] * n
+        psi = pd = 0.0
+        for j in range(n):
+            psi += q[j]
+            pd += q_t[j]
+            s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=eps[j], t=t)
+            for term in e.terms:
+                if term.kind != "bearing" and term.on_at(j):
+                    v = term.effect.torque(s, term.at(j), MATH_OPS)
+                    if term.kind == "joint":
+                        out[j] -= v
+                    else:
+                        tau[j] += v
+        acc = 0.0
+        for j in range(n - 1, -1, -1):  # Q_j += sum_{i>=j} tau_i
+            acc += tau[j]
+            out[j] += acc
         qs, ws, phis = p.sine
         if qs != 0.0:
             out[0] += qs * sin(ws * t + phis)
@@ -287,7 +319,7 @@ def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: 
             ci, si, w2 = cos(psi), sin(psi), pd * pd
             exs.append(pdd * ci - w2 * si)
             eys.append(pdd * si + w2 * ci)
-        a, tail, ell, mu, eps, g = e.a, e.tail, e.ell, e.mu, p.eps_s, e.g
+        a, tail, ell, eps, g = e.a, e.tail, e.ell, p.eps_s, e.g
         sx, sy = [0.0] * n, [0.0] * n  # sum_{i>=j} a_i e''_i
         accx = accy = 0.0
         for i in range(n - 1, -1, -1):
@@ -295,11 +327,17 @@ def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: 
             accy += a[i] * eys[i]
             sx[i], sy[i] = accx, accy
         px = py = 0.0  # sum_{i<j} l_i e''_i
+        psi = pd = 0.0
+        bearing = [term for term in e.terms if term.kind == "bearing"]
         for j in range(n):
-            if mu[j] != 0.0:
-                fx = sx[j] + tail[j] * px
-                fy = sy[j] + tail[j] * (py + g)
-                out[j] -= mu[j] * sqrt(fx * fx + fy * fy) * TWO_OVER_PI * atan(eps[j] * q_t[j])
+            psi += q[j]
+            pd += q_t[j]
+            fx = sx[j] + tail[j] * px
+            fy = sy[j] + tail[j] * (py + g)
+            s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=eps[j], t=t, load=sqrt(fx * fx + fy * fy))
+            for term in bearing:
+                if term.on_at(j):
+                    out[j] -= term.effect.torque(s, term.at(j), MATH_OPS)
             px += ell[j] * exs[j]
             py += ell[j] * eys[j]
         return out
@@ -379,26 +417,29 @@ class SymbolicForce:
 def _symbolic_effect_terms(
     esym: Any, terms: list[Any], v: dict[str, Any], e: EffectParameters, t: Any, q: Any, q_t: Any, k2p: Any
 ) -> list[Any]:
-    """Add the Stribeck, stiffness, air-drag and motor-lag terms (module docstring) to Q."""
+    """Add the joint and link terms of the effects that are on, and the motor-lag transient,
+    to Q (module docstring): each effect's ``torque`` on Exudyn symbolic expressions."""
     n = len(terms)
     terms = list(terms)
+    ops = exudyn_ops(esym)
+    tau: list[Any] = [None] * n
+    psi, pd = q[0], q_t[0]
     for j in range(n):
-        if e.stribeck:
-            r = q_t[j] / v[f"vs{j}"]
-            terms[j] = terms[j] - v[f"Ts{j}"] * esym.exp(-(r * r)) * k2p * esym.atan(v[f"eps{j}"] * q_t[j])
-        if e.stiffness:
-            terms[j] = terms[j] - v[f"k{j}"] * (q[j] - v[f"phi0{j}"])
-    if e.drag:
-        pd = q_t[0]
-        tau = []
-        for i in range(n):
-            if i > 0:
-                pd = pd + q_t[i]
-            tau.append(-v[f"kd{i}"] * esym.abs(pd) * pd)
-        acc = tau[n - 1]
-        for j in range(n - 1, -1, -1):
-            if j < n - 1:
-                acc = acc + tau[j]
+        if j > 0:
+            psi, pd = psi + q[j], pd + q_t[j]
+        s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=v[f"eps{j}"], t=t)
+        for term in e.terms:
+            c = Coefficients({k: v[name] for k, name in term.variable_names(j).items()})
+            val = term.effect.torque(s, c, ops)
+            if term.kind == "joint":
+                terms[j] = terms[j] - val
+            else:
+                tau[j] = val if tau[j] is None else tau[j] + val
+    acc = None
+    for j in range(n - 1, -1, -1):  # Q_j += sum_{i>=j} tau_i
+        if tau[j] is not None:
+            acc = tau[j] if acc is None else acc + tau[j]
+        if acc is not None:
             terms[j] = terms[j] + acc
     if e.lag:
         terms[0] = terms[0] + v["lagc"] * esym.exp(-(t - v["laga"]) * v["laginv"])

@@ -1,0 +1,96 @@
+"""The effects' part of the compiled kernels, rendered from the registry.
+
+``analytic.codegen`` writes the kernels once (``python -m analytic.codegen``) and commits
+them, so the kernels import nothing from here at run time. This module decides
+
+- the layout of the effects' block of the kernels' parameter vector p (``kernel_layout``):
+
+      p[oX]                                   1.0 if any effect is on (the switch)
+      p[oX + 1 + k n + j]                     per-index field k at joint/link j (0-based)
+      p[oX + 1 + K n + m]                     scalar field m (a global term: the motor lag)
+      p[oX + 1 + K n + M]                     gravity g [m/s^2] (the reaction force)
+
+  in registry order: each effect's kernel coefficients, then the context fields its term
+  reads (the reaction force's tail masses and lengths, once);
+- the source of each term (``term_sources``), traced from ``Effect.torque``
+  (``terms.Source``) with the kernel's names of the local state and coefficients.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+from .base import Effect
+from .terms import SOURCE_OPS, Coefficients, Source, State
+
+KINDS = ("joint", "link", "bearing", "drive_lag")
+
+
+@dataclass(frozen=True)
+class KernelField:
+    """One field of ``analytic.dynamics.Effects`` as packed into p."""
+
+    name: str
+    per_index: bool
+    default: float
+    #: a non-zero value switches an effect on (``Effects.active``)
+    amplitude: bool
+    effect: str
+
+
+@dataclass(frozen=True)
+class TermSource:
+    """One effect's term at one joint/link: switched on by ``guard``, adds ``expression``."""
+
+    effect: str
+    kind: str
+    guard: str
+    expression: str
+
+
+def kernel_effects(registry: dict[str, Effect]) -> list[Effect]:
+    effects = [e for e in registry.values() if e.kernel_term is not None]
+    for e in effects:
+        if e.kernel_term not in KINDS:
+            raise ValueError(f"effect {e.name}: kernel_term {e.kernel_term!r} is not one of {KINDS}")
+    if sum(e.kernel_term == "drive_lag" for e in effects) > 1:
+        raise ValueError("the kernels carry one drive-lag state")
+    return effects
+
+
+def kernel_layout(registry: dict[str, Effect]) -> tuple[list[KernelField], list[KernelField]]:
+    """(per-index fields, scalar fields) of the effects' block of p, in packing order."""
+    per_index: list[KernelField] = []
+    scalar: list[KernelField] = []
+    seen: set[str] = set()
+    for e in kernel_effects(registry):
+        fields = [KernelField(c.kernel_field, not e.global_term, c.kernel_default, c.amplitude, e.name)
+                  for c in e.kernel_coefficients()]
+        fields += [KernelField(name, True, default, False, e.name) for name, default in e.context_fields]
+        for f in fields:
+            if f.name in seen:
+                continue
+            seen.add(f.name)
+            (per_index if f.per_index else scalar).append(f)
+    return per_index, scalar
+
+
+def term_sources(registry: dict[str, Effect], state: State, field_at: Callable[[str], str],
+                 kinds: tuple[str, ...] = ("joint", "link")) -> list[TermSource]:
+    """The terms of the given kinds at one index, as kernel source (a bearing term reads
+    ``state.load``).
+
+    ``state`` holds the kernel's names of the local state (``Source`` objects);
+    ``field_at(name)`` is the kernel's expression of a per-index field at that index.
+    """
+    out = []
+    for e in kernel_effects(registry):
+        if e.kernel_term not in kinds:
+            continue
+        coef = e.kernel_coefficients()
+        c = Coefficients({k.sym: Source(field_at(k.kernel_field)) for k in coef})
+        expr = e.torque(state, c, SOURCE_OPS)
+        amps = [f"{field_at(k.kernel_field)} != 0.0" for k in coef if k.amplitude]
+        out.append(TermSource(e.name, e.kernel_term, " or ".join(amps) or "True", Source.of(expr).text))
+    return out
