@@ -13,6 +13,7 @@ INDEX_FIELDS = (
     ('length_m', 0.0, False, 'load_dependent_friction'),
     ('joint_stiffness_nm_per_rad', 0.0, True, 'joint_stiffness'),
     ('joint_rest_angle_rad', 0.0, False, 'joint_stiffness'),
+    ('asymmetric_friction_nm', 0.0, True, 'asymmetric_friction'),
     ('air_drag_nms2', 0.0, True, 'air_drag'),
 )
 #: scalar fields, after the per-index ones: (name, default, amplitude, effect)
@@ -38,8 +39,9 @@ def effect_forces(t, x, out, p, work, n, oX):
     o5 = oX + 1 + 5 * n
     o6 = oX + 1 + 6 * n
     o7 = oX + 1 + 7 * n
-    s0 = oX + 1 + 8 * n + 0
-    og = oX + 1 + 8 * n + 1  # gravity g [m/s^2]
+    o8 = oX + 1 + 8 * n
+    s0 = oX + 1 + 9 * n + 0
+    og = oX + 1 + 9 * n + 1  # gravity g [m/s^2]
     prev_w = 0.0
     prev_q = 0.0
     for j in range(n):
@@ -55,11 +57,13 @@ def effect_forces(t, x, out, p, work, n, oX):
             mr += (((p[o0 + j] * np.exp((-((w / p[o1 + j]) * (w / p[o1 + j]))))) * 0.6366197723675814) * np.arctan((eps * w)))
         if p[o5 + j] != 0.0:  # joint_stiffness
             mr += (p[o5 + j] * (phi - p[o6 + j]))
+        if p[o7 + j] != 0.0:  # asymmetric_friction
+            mr += (p[o7 + j] * abs((0.6366197723675814 * np.arctan((eps * w)))))
         work[wr + j] -= mr
         if j > 0:
             work[wr + j - 1] += mr
-        if p[o7 + j] != 0.0:  # air_drag
-            work[wr + j] += (((-p[o7 + j]) * abs(psi_dot)) * psi_dot)
+        if p[o8 + j] != 0.0:  # air_drag
+            work[wr + j] += (((-p[o8 + j]) * abs(psi_dot)) * psi_dot)
     if p[s0] > 0.0:
         me = p[oF]
         if p[oF + 1] != 0.0:
@@ -79,8 +83,9 @@ def bearing_on(p, n, oX):
     o5 = oX + 1 + 5 * n
     o6 = oX + 1 + 6 * n
     o7 = oX + 1 + 7 * n
-    s0 = oX + 1 + 8 * n + 0
-    og = oX + 1 + 8 * n + 1  # gravity g [m/s^2]
+    o8 = oX + 1 + 8 * n
+    s0 = oX + 1 + 9 * n + 0
+    og = oX + 1 + 9 * n + 1  # gravity g [m/s^2]
     for j in range(n):
         if p[o2 + j] != 0.0:
             return True
@@ -102,8 +107,9 @@ def bearing_torques(t, x, p, acc, mr, n, oX):
     o5 = oX + 1 + 5 * n
     o6 = oX + 1 + 6 * n
     o7 = oX + 1 + 7 * n
-    s0 = oX + 1 + 8 * n + 0
-    og = oX + 1 + 8 * n + 1  # gravity g [m/s^2]
+    o8 = oX + 1 + 8 * n
+    s0 = oX + 1 + 9 * n + 0
+    og = oX + 1 + 9 * n + 1  # gravity g [m/s^2]
     g = p[og]
     ex = np.empty(n)
     ey = np.empty(n)
