@@ -33,15 +33,11 @@ def effect_forces(t, x, out, p, work, n, oX):
     oF = oE + 2 * n
     o0 = oX + 1
     o1 = oX + 1 + 1 * n
-    o2 = oX + 1 + 2 * n
-    o3 = oX + 1 + 3 * n
-    o4 = oX + 1 + 4 * n
     o5 = oX + 1 + 5 * n
     o6 = oX + 1 + 6 * n
     o7 = oX + 1 + 7 * n
     o8 = oX + 1 + 8 * n
     s0 = oX + 1 + 9 * n + 0
-    og = oX + 1 + 9 * n + 1  # gravity g [m/s^2]
     prev_w = 0.0
     prev_q = 0.0
     for j in range(n):
@@ -75,17 +71,7 @@ def effect_forces(t, x, out, p, work, n, oX):
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def bearing_on(p, n, oX):
     """Whether a bearing term (it reads the reaction force) is on."""
-    o0 = oX + 1
-    o1 = oX + 1 + 1 * n
     o2 = oX + 1 + 2 * n
-    o3 = oX + 1 + 3 * n
-    o4 = oX + 1 + 4 * n
-    o5 = oX + 1 + 5 * n
-    o6 = oX + 1 + 6 * n
-    o7 = oX + 1 + 7 * n
-    o8 = oX + 1 + 8 * n
-    s0 = oX + 1 + 9 * n + 0
-    og = oX + 1 + 9 * n + 1  # gravity g [m/s^2]
     for j in range(n):
         if p[o2 + j] != 0.0:
             return True
@@ -99,16 +85,9 @@ def bearing_torques(t, x, p, acc, mr, n, oX):
     e''_i + m_j^tail (0, g), a_i = M_i / g)."""
     oMg = 1 + n * n
     oE = oMg + 2 * n
-    o0 = oX + 1
-    o1 = oX + 1 + 1 * n
     o2 = oX + 1 + 2 * n
     o3 = oX + 1 + 3 * n
     o4 = oX + 1 + 4 * n
-    o5 = oX + 1 + 5 * n
-    o6 = oX + 1 + 6 * n
-    o7 = oX + 1 + 7 * n
-    o8 = oX + 1 + 8 * n
-    s0 = oX + 1 + 9 * n + 0
     og = oX + 1 + 9 * n + 1  # gravity g [m/s^2]
     g = p[og]
     ex = np.empty(n)

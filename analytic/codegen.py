@@ -154,7 +154,7 @@ def effect_module_source() -> str:
         "    wr = 3 * n * n",
         "    oE = 1 + n * n + 2 * n",
         "    oF = oE + 2 * n",
-        *offsets,
+        "#OFFSETS",
         "    prev_w = 0.0",
         "    prev_q = 0.0",
         "    for j in range(n):",
@@ -174,13 +174,13 @@ def effect_module_source() -> str:
         L += ["    " + x for x in _lag_lines(lag, "2 * n", "work[wr]")[1:]]
     bearing = _terms(at, "j", "phi", "w", "x[j]", "x[n + j]", "p[oE + j]", load="load")
     guards = " or ".join(ts.guard for ts in bearing) or "False"
-    L += ["", "", _NB, "def bearing_on(p, n, oX):", '    """Whether a bearing term (it reads the reaction force) is on."""', *offsets,
+    L += ["", "", _NB, "def bearing_on(p, n, oX):", '    """Whether a bearing term (it reads the reaction force) is on."""', "#OFFSETS",
           "    for j in range(n):", f"        if {guards}:", "            return True", "    return False", "", ""]
     L += [_NB, "def bearing_torques(t, x, p, acc, mr, n, oX):",
           '    """M_Rj [N m] of the bearing terms into mr, the reaction forces F_j from the accelerations',
           '    acc = psi_ddot (analytic.dynamics: F_j = sum_{i>=j} a_i e\'\'_i + m_j^tail sum_{i<j} l_i',
           '    e\'\'_i + m_j^tail (0, g), a_i = M_i / g)."""',
-          "    oMg = 1 + n * n", "    oE = oMg + 2 * n", *offsets, "    g = p[og]"]
+          "    oMg = 1 + n * n", "    oE = oMg + 2 * n", "#OFFSETS", "    g = p[og]"]
     if bearing:
         tail, ell = at("tail_mass_kg", "j"), at("length_m", "i")
         L += ["    ex = np.empty(n)", "    ey = np.empty(n)", "    for i in range(n):",
@@ -199,7 +199,22 @@ def effect_module_source() -> str:
         L += ["        mr[j] = m"]
     else:
         L += ["    for j in range(n):", "        mr[j] = 0.0"]
-    return "\n".join(x for x in L) + "\n"
+    return _with_offsets(L, offsets) + "\n"
+
+
+def _with_offsets(lines: list[str], offsets: list[str]) -> str:
+    """Replace each "#OFFSETS" marker by the offset assignments its function uses."""
+    import re
+
+    text = "\n".join(lines)
+    out = []
+    for k, chunk in enumerate(text.split("#OFFSETS")):
+        if k > 0:
+            body = chunk.split("\n\n\n")[0]
+            used = [o for o in offsets if re.search(rf"\b{o.split()[0]}\b", body)]
+            chunk = "\n".join(used) + chunk if used else chunk.lstrip("\n")
+        out.append(chunk)
+    return "".join(out)
 
 
 def rhs_source(n: int) -> str:
