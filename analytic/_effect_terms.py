@@ -4,7 +4,29 @@
 import numba as nb
 import numpy as np
 
-#: per-index fields of the effects' block of p: (name, default, amplitude, effect)
+#: effects with a term in the equations of motion: p[oX + 1 + e] is 1.0 where effect e is on
+FLAG_EFFECTS = (
+    'stribeck',
+    'load_dependent_friction',
+    'joint_stiffness',
+    'asymmetric_friction',
+    'air_drag',
+    'discovered_const',
+    'discovered_cos2phi_sgn',
+    'discovered_cos_phi',
+    'discovered_cos_phi_sgn',
+    'discovered_cos_psi',
+    'discovered_drift',
+    'discovered_psi_dot',
+    'discovered_sin2phi',
+    'discovered_sin2phi_sgn',
+    'discovered_sin2psi',
+    'discovered_sin_phi',
+    'discovered_sin_phi_sgn',
+    'discovered_w3',
+    'discovered_w_abs_w',
+)
+#: per-index fields of the effects' block of p, after the flags: (name, default, amplitude, effect)
 INDEX_FIELDS = (
     ('stribeck_torque_nm', 0.0, True, 'stribeck'),
     ('stribeck_velocity_rad_s', 0.1, False, 'stribeck'),
@@ -15,6 +37,20 @@ INDEX_FIELDS = (
     ('joint_rest_angle_rad', 0.0, False, 'joint_stiffness'),
     ('asymmetric_friction_nm', 0.0, True, 'asymmetric_friction'),
     ('air_drag_nms2', 0.0, True, 'air_drag'),
+    ('discovered_const_nm', 0.0, True, 'discovered_const'),
+    ('discovered_cos2phi_sgn_nm', 0.0, True, 'discovered_cos2phi_sgn'),
+    ('discovered_cos_phi_nm', 0.0, True, 'discovered_cos_phi'),
+    ('discovered_cos_phi_sgn_nm', 0.0, True, 'discovered_cos_phi_sgn'),
+    ('discovered_cos_psi_nm', 0.0, True, 'discovered_cos_psi'),
+    ('discovered_drift_nm', 0.0, True, 'discovered_drift'),
+    ('discovered_psi_dot_nm', 0.0, True, 'discovered_psi_dot'),
+    ('discovered_sin2phi_nm', 0.0, True, 'discovered_sin2phi'),
+    ('discovered_sin2phi_sgn_nm', 0.0, True, 'discovered_sin2phi_sgn'),
+    ('discovered_sin2psi_nm', 0.0, True, 'discovered_sin2psi'),
+    ('discovered_sin_phi_nm', 0.0, True, 'discovered_sin_phi'),
+    ('discovered_sin_phi_sgn_nm', 0.0, True, 'discovered_sin_phi_sgn'),
+    ('discovered_w3_nm', 0.0, True, 'discovered_w3'),
+    ('discovered_w_abs_w_nm', 0.0, True, 'discovered_w_abs_w'),
 )
 #: scalar fields, after the per-index ones: (name, default, amplitude, effect)
 SCALAR_FIELDS = (
@@ -24,42 +60,310 @@ SCALAR_FIELDS = (
 DRIVE_LAG_FIELD = 'motor_lag_s'
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def effect_forces(t, x, out, p, work, n, oX):
-    """Add the joint and link terms to r (work[3n^2:3n^2+n]) and, with a drive lag, write
-    tau_m' into out[2n]."""
+    """Add the joint and link terms of the effects that are on to r (work[3n^2:3n^2+n]) and,
+    with a drive lag, write tau_m' into out[2n]."""
     wr = 3 * n * n
     oE = 1 + n * n + 2 * n
     oF = oE + 2 * n
-    o0 = oX + 1
-    o1 = oX + 1 + 1 * n
-    o5 = oX + 1 + 5 * n
-    o6 = oX + 1 + 6 * n
-    o7 = oX + 1 + 7 * n
-    o8 = oX + 1 + 8 * n
-    s0 = oX + 1 + 9 * n + 0
-    prev_w = 0.0
-    prev_q = 0.0
-    for j in range(n):
-        psi = x[j]
-        psi_dot = x[n + j]
-        w = psi_dot - prev_w
-        phi = psi - prev_q
-        prev_w = psi_dot
-        prev_q = psi
-        eps = p[oE + j]
-        mr = 0.0
-        if p[o0 + j] != 0.0:  # stribeck
-            mr += (((p[o0 + j] * np.exp((-((w / p[o1 + j]) * (w / p[o1 + j]))))) * 0.6366197723675814) * np.arctan((eps * w)))
-        if p[o5 + j] != 0.0:  # joint_stiffness
-            mr += (p[o5 + j] * (phi - p[o6 + j]))
-        if p[o7 + j] != 0.0:  # asymmetric_friction
-            mr += (p[o7 + j] * abs((0.6366197723675814 * np.arctan((eps * w)))))
-        work[wr + j] -= mr
-        if j > 0:
-            work[wr + j - 1] += mr
-        if p[o8 + j] != 0.0:  # air_drag
-            work[wr + j] += (((-p[o8 + j]) * abs(psi_dot)) * psi_dot)
+    o0 = oX + 20 + 0 * n
+    o1 = oX + 20 + 1 * n
+    o5 = oX + 20 + 5 * n
+    o6 = oX + 20 + 6 * n
+    o7 = oX + 20 + 7 * n
+    o8 = oX + 20 + 8 * n
+    o9 = oX + 20 + 9 * n
+    o10 = oX + 20 + 10 * n
+    o11 = oX + 20 + 11 * n
+    o12 = oX + 20 + 12 * n
+    o13 = oX + 20 + 13 * n
+    o14 = oX + 20 + 14 * n
+    o15 = oX + 20 + 15 * n
+    o16 = oX + 20 + 16 * n
+    o17 = oX + 20 + 17 * n
+    o18 = oX + 20 + 18 * n
+    o19 = oX + 20 + 19 * n
+    o20 = oX + 20 + 20 * n
+    o21 = oX + 20 + 21 * n
+    o22 = oX + 20 + 22 * n
+    s0 = oX + 20 + 23 * n + 0
+    if p[oX + 1] != 0.0:  # stribeck
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o0 + j] != 0.0:
+                v = (((p[o0 + j] * np.exp((-((w / p[o1 + j]) * (w / p[o1 + j]))))) * 0.6366197723675814) * np.arctan((eps * w)))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 3] != 0.0:  # joint_stiffness
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o5 + j] != 0.0:
+                v = (p[o5 + j] * (phi - p[o6 + j]))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 4] != 0.0:  # asymmetric_friction
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o7 + j] != 0.0:
+                v = (p[o7 + j] * abs((0.6366197723675814 * np.arctan((eps * w)))))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 5] != 0.0:  # air_drag
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o8 + j] != 0.0:
+                v = (((-p[o8 + j]) * abs(psi_dot)) * psi_dot)
+                work[wr + j] += v
+    if p[oX + 6] != 0.0:  # discovered_const
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o9 + j] != 0.0:
+                v = (p[o9 + j] * 1.0)
+                work[wr + j] += v
+    if p[oX + 7] != 0.0:  # discovered_cos2phi_sgn
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o10 + j] != 0.0:
+                v = (p[o10 + j] * (np.cos((2.0 * phi)) * (0.6366197723675814 * np.arctan((eps * w)))))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 8] != 0.0:  # discovered_cos_phi
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o11 + j] != 0.0:
+                v = (p[o11 + j] * np.cos(phi))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 9] != 0.0:  # discovered_cos_phi_sgn
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o12 + j] != 0.0:
+                v = (p[o12 + j] * (np.cos(phi) * (0.6366197723675814 * np.arctan((eps * w)))))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 10] != 0.0:  # discovered_cos_psi
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o13 + j] != 0.0:
+                v = (p[o13 + j] * np.cos(psi))
+                work[wr + j] += v
+    if p[oX + 11] != 0.0:  # discovered_drift
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o14 + j] != 0.0:
+                v = (p[o14 + j] * (0.01 * t))
+                work[wr + j] += v
+    if p[oX + 12] != 0.0:  # discovered_psi_dot
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o15 + j] != 0.0:
+                v = (p[o15 + j] * psi_dot)
+                work[wr + j] += v
+    if p[oX + 13] != 0.0:  # discovered_sin2phi
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o16 + j] != 0.0:
+                v = (p[o16 + j] * np.sin((2.0 * phi)))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 14] != 0.0:  # discovered_sin2phi_sgn
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o17 + j] != 0.0:
+                v = (p[o17 + j] * (np.sin((2.0 * phi)) * (0.6366197723675814 * np.arctan((eps * w)))))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 15] != 0.0:  # discovered_sin2psi
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o18 + j] != 0.0:
+                v = (p[o18 + j] * np.sin((2.0 * psi)))
+                work[wr + j] += v
+    if p[oX + 16] != 0.0:  # discovered_sin_phi
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o19 + j] != 0.0:
+                v = (p[o19 + j] * np.sin(phi))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 17] != 0.0:  # discovered_sin_phi_sgn
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o20 + j] != 0.0:
+                v = (p[o20 + j] * (np.sin(phi) * (0.6366197723675814 * np.arctan((eps * w)))))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 18] != 0.0:  # discovered_w3
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o21 + j] != 0.0:
+                v = (p[o21 + j] * ((w * w) * w))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 19] != 0.0:  # discovered_w_abs_w
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o22 + j] != 0.0:
+                v = (p[o22 + j] * (abs(w) * w))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
     if p[s0] > 0.0:
         me = p[oF]
         if p[oF + 1] != 0.0:
@@ -71,24 +375,20 @@ def effect_forces(t, x, out, p, work, n, oX):
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def bearing_on(p, n, oX):
     """Whether a bearing term (it reads the reaction force) is on."""
-    o2 = oX + 1 + 2 * n
-    for j in range(n):
-        if p[o2 + j] != 0.0:
-            return True
-    return False
+    return p[oX + 2] != 0.0
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def bearing_torques(t, x, p, acc, mr, n, oX):
     """M_Rj [N m] of the bearing terms into mr, the reaction forces F_j from the accelerations
     acc = psi_ddot (analytic.dynamics: F_j = sum_{i>=j} a_i e''_i + m_j^tail sum_{i<j} l_i
     e''_i + m_j^tail (0, g), a_i = M_i / g)."""
     oMg = 1 + n * n
     oE = oMg + 2 * n
-    o2 = oX + 1 + 2 * n
-    o3 = oX + 1 + 3 * n
-    o4 = oX + 1 + 4 * n
-    og = oX + 1 + 9 * n + 1  # gravity g [m/s^2]
+    o2 = oX + 20 + 2 * n
+    o3 = oX + 20 + 3 * n
+    o4 = oX + 20 + 4 * n
+    og = oX + 20 + 23 * n + 1  # gravity g [m/s^2]
     g = p[og]
     ex = np.empty(n)
     ey = np.empty(n)

@@ -4,7 +4,7 @@
 import numba as nb
 import numpy as np
 
-from ._effect_terms import bearing_on
+from ._effect_terms import bearing_on, effect_forces
 from .dynamics import rhs_into_loops
 
 TWO_OVER_PI = 2.0 / np.pi
@@ -12,7 +12,7 @@ TWO_OVER_PI = 2.0 / np.pi
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def rhs_into_1(t, x, out, p, work):
-    """dx/dt of the 1-link chain into out (work unused)."""
+    """dx/dt of the 1-link chain into out (work: scratch of analytic.dynamics.work_size(n), used with effects on)."""
     w0 = x[1]
     c0 = np.cos(x[0])
     s0 = np.sin(x[0])
@@ -25,19 +25,9 @@ def rhs_into_1(t, x, out, p, work):
         me += p[7] * np.sin(p[8] * t + p[9])
     r0 += me
     if p[10] != 0.0:
-        e0 = 0.0
-        if p[11] != 0.0:  # stribeck
-            e0 += (((p[11] * np.exp((-((u0 / p[12]) * (u0 / p[12]))))) * 0.6366197723675814) * np.arctan((p[4] * u0)))
-        if p[16] != 0.0:  # joint_stiffness
-            e0 += (p[16] * (x[0] - p[17]))
-        if p[18] != 0.0:  # asymmetric_friction
-            e0 += (p[18] * abs((0.6366197723675814 * np.arctan((p[4] * u0)))))
-        r0 -= e0
-        if p[19] != 0.0:  # air_drag
-            r0 += (((-p[19]) * abs(w0)) * w0)
-        if p[20] > 0.0:
-            r0 += x[2] - me  # the drive applies tau_m, not M_e
-            out[2] = (me - x[2]) / p[20]
+        work[3] = r0
+        effect_forces(t, x, out, p, work, 1, 10)
+        r0 = work[3]
     d0 = 1.0 / np.sqrt(p[1])
     y0 = (r0) * d0
     z0 = (y0) * d0
@@ -47,7 +37,7 @@ def rhs_into_1(t, x, out, p, work):
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def rhs_into_2(t, x, out, p, work):
-    """dx/dt of the 2-link chain into out (work unused)."""
+    """dx/dt of the 2-link chain into out (work: scratch of analytic.dynamics.work_size(n), used with effects on)."""
     w0 = x[2]
     c0 = np.cos(x[0])
     s0 = np.sin(x[0])
@@ -71,30 +61,11 @@ def rhs_into_2(t, x, out, p, work):
         me += p[14] * np.sin(p[15] * t + p[16])
     r0 += me
     if p[17] != 0.0:
-        e0 = 0.0
-        if p[18] != 0.0:  # stribeck
-            e0 += (((p[18] * np.exp((-((u0 / p[20]) * (u0 / p[20]))))) * 0.6366197723675814) * np.arctan((p[9] * u0)))
-        if p[28] != 0.0:  # joint_stiffness
-            e0 += (p[28] * (x[0] - p[30]))
-        if p[32] != 0.0:  # asymmetric_friction
-            e0 += (p[32] * abs((0.6366197723675814 * np.arctan((p[9] * u0)))))
-        r0 -= e0
-        if p[34] != 0.0:  # air_drag
-            r0 += (((-p[34]) * abs(w0)) * w0)
-        e1 = 0.0
-        if p[19] != 0.0:  # stribeck
-            e1 += (((p[19] * np.exp((-((u1 / p[21]) * (u1 / p[21]))))) * 0.6366197723675814) * np.arctan((p[10] * u1)))
-        if p[29] != 0.0:  # joint_stiffness
-            e1 += (p[29] * ((x[1] - x[0]) - p[31]))
-        if p[33] != 0.0:  # asymmetric_friction
-            e1 += (p[33] * abs((0.6366197723675814 * np.arctan((p[10] * u1)))))
-        r1 -= e1
-        r0 += e1
-        if p[35] != 0.0:  # air_drag
-            r1 += (((-p[35]) * abs(w1)) * w1)
-        if p[36] > 0.0:
-            r0 += x[4] - me  # the drive applies tau_m, not M_e
-            out[4] = (me - x[4]) / p[36]
+        work[12] = r0
+        work[13] = r1
+        effect_forces(t, x, out, p, work, 2, 17)
+        r0 = work[12]
+        r1 = work[13]
     d0 = 1.0 / np.sqrt(p[1])
     L1_0 = (C0_1) * d0
     d1 = 1.0 / np.sqrt(p[4] - L1_0 * L1_0)
@@ -110,7 +81,7 @@ def rhs_into_2(t, x, out, p, work):
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def rhs_into_3(t, x, out, p, work):
-    """dx/dt of the 3-link chain into out (work unused)."""
+    """dx/dt of the 3-link chain into out (work: scratch of analytic.dynamics.work_size(n), used with effects on)."""
     w0 = x[3]
     c0 = np.cos(x[0])
     s0 = np.sin(x[0])
@@ -148,41 +119,13 @@ def rhs_into_3(t, x, out, p, work):
         me += p[23] * np.sin(p[24] * t + p[25])
     r0 += me
     if p[26] != 0.0:
-        e0 = 0.0
-        if p[27] != 0.0:  # stribeck
-            e0 += (((p[27] * np.exp((-((u0 / p[30]) * (u0 / p[30]))))) * 0.6366197723675814) * np.arctan((p[16] * u0)))
-        if p[42] != 0.0:  # joint_stiffness
-            e0 += (p[42] * (x[0] - p[45]))
-        if p[48] != 0.0:  # asymmetric_friction
-            e0 += (p[48] * abs((0.6366197723675814 * np.arctan((p[16] * u0)))))
-        r0 -= e0
-        if p[51] != 0.0:  # air_drag
-            r0 += (((-p[51]) * abs(w0)) * w0)
-        e1 = 0.0
-        if p[28] != 0.0:  # stribeck
-            e1 += (((p[28] * np.exp((-((u1 / p[31]) * (u1 / p[31]))))) * 0.6366197723675814) * np.arctan((p[17] * u1)))
-        if p[43] != 0.0:  # joint_stiffness
-            e1 += (p[43] * ((x[1] - x[0]) - p[46]))
-        if p[49] != 0.0:  # asymmetric_friction
-            e1 += (p[49] * abs((0.6366197723675814 * np.arctan((p[17] * u1)))))
-        r1 -= e1
-        r0 += e1
-        if p[52] != 0.0:  # air_drag
-            r1 += (((-p[52]) * abs(w1)) * w1)
-        e2 = 0.0
-        if p[29] != 0.0:  # stribeck
-            e2 += (((p[29] * np.exp((-((u2 / p[32]) * (u2 / p[32]))))) * 0.6366197723675814) * np.arctan((p[18] * u2)))
-        if p[44] != 0.0:  # joint_stiffness
-            e2 += (p[44] * ((x[2] - x[1]) - p[47]))
-        if p[50] != 0.0:  # asymmetric_friction
-            e2 += (p[50] * abs((0.6366197723675814 * np.arctan((p[18] * u2)))))
-        r2 -= e2
-        r1 += e2
-        if p[53] != 0.0:  # air_drag
-            r2 += (((-p[53]) * abs(w2)) * w2)
-        if p[54] > 0.0:
-            r0 += x[6] - me  # the drive applies tau_m, not M_e
-            out[6] = (me - x[6]) / p[54]
+        work[27] = r0
+        work[28] = r1
+        work[29] = r2
+        effect_forces(t, x, out, p, work, 3, 26)
+        r0 = work[27]
+        r1 = work[28]
+        r2 = work[29]
     d0 = 1.0 / np.sqrt(p[1])
     L1_0 = (C0_1) * d0
     L2_0 = (C0_2) * d0
@@ -205,7 +148,7 @@ def rhs_into_3(t, x, out, p, work):
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def rhs_into_4(t, x, out, p, work):
-    """dx/dt of the 4-link chain into out (work unused)."""
+    """dx/dt of the 4-link chain into out (work: scratch of analytic.dynamics.work_size(n), used with effects on)."""
     w0 = x[4]
     c0 = np.cos(x[0])
     s0 = np.sin(x[0])
@@ -260,52 +203,15 @@ def rhs_into_4(t, x, out, p, work):
         me += p[34] * np.sin(p[35] * t + p[36])
     r0 += me
     if p[37] != 0.0:
-        e0 = 0.0
-        if p[38] != 0.0:  # stribeck
-            e0 += (((p[38] * np.exp((-((u0 / p[42]) * (u0 / p[42]))))) * 0.6366197723675814) * np.arctan((p[25] * u0)))
-        if p[58] != 0.0:  # joint_stiffness
-            e0 += (p[58] * (x[0] - p[62]))
-        if p[66] != 0.0:  # asymmetric_friction
-            e0 += (p[66] * abs((0.6366197723675814 * np.arctan((p[25] * u0)))))
-        r0 -= e0
-        if p[70] != 0.0:  # air_drag
-            r0 += (((-p[70]) * abs(w0)) * w0)
-        e1 = 0.0
-        if p[39] != 0.0:  # stribeck
-            e1 += (((p[39] * np.exp((-((u1 / p[43]) * (u1 / p[43]))))) * 0.6366197723675814) * np.arctan((p[26] * u1)))
-        if p[59] != 0.0:  # joint_stiffness
-            e1 += (p[59] * ((x[1] - x[0]) - p[63]))
-        if p[67] != 0.0:  # asymmetric_friction
-            e1 += (p[67] * abs((0.6366197723675814 * np.arctan((p[26] * u1)))))
-        r1 -= e1
-        r0 += e1
-        if p[71] != 0.0:  # air_drag
-            r1 += (((-p[71]) * abs(w1)) * w1)
-        e2 = 0.0
-        if p[40] != 0.0:  # stribeck
-            e2 += (((p[40] * np.exp((-((u2 / p[44]) * (u2 / p[44]))))) * 0.6366197723675814) * np.arctan((p[27] * u2)))
-        if p[60] != 0.0:  # joint_stiffness
-            e2 += (p[60] * ((x[2] - x[1]) - p[64]))
-        if p[68] != 0.0:  # asymmetric_friction
-            e2 += (p[68] * abs((0.6366197723675814 * np.arctan((p[27] * u2)))))
-        r2 -= e2
-        r1 += e2
-        if p[72] != 0.0:  # air_drag
-            r2 += (((-p[72]) * abs(w2)) * w2)
-        e3 = 0.0
-        if p[41] != 0.0:  # stribeck
-            e3 += (((p[41] * np.exp((-((u3 / p[45]) * (u3 / p[45]))))) * 0.6366197723675814) * np.arctan((p[28] * u3)))
-        if p[61] != 0.0:  # joint_stiffness
-            e3 += (p[61] * ((x[3] - x[2]) - p[65]))
-        if p[69] != 0.0:  # asymmetric_friction
-            e3 += (p[69] * abs((0.6366197723675814 * np.arctan((p[28] * u3)))))
-        r3 -= e3
-        r2 += e3
-        if p[73] != 0.0:  # air_drag
-            r3 += (((-p[73]) * abs(w3)) * w3)
-        if p[74] > 0.0:
-            r0 += x[8] - me  # the drive applies tau_m, not M_e
-            out[8] = (me - x[8]) / p[74]
+        work[48] = r0
+        work[49] = r1
+        work[50] = r2
+        work[51] = r3
+        effect_forces(t, x, out, p, work, 4, 37)
+        r0 = work[48]
+        r1 = work[49]
+        r2 = work[50]
+        r3 = work[51]
     d0 = 1.0 / np.sqrt(p[1])
     L1_0 = (C0_1) * d0
     L2_0 = (C0_2) * d0

@@ -49,7 +49,8 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from ._effect_terms import DRIVE_LAG_FIELD, INDEX_FIELDS, SCALAR_FIELDS, bearing_on, bearing_torques, effect_forces
+from ._effect_terms import (DRIVE_LAG_FIELD, FLAG_EFFECTS, INDEX_FIELDS, SCALAR_FIELDS, bearing_on, bearing_torques,
+                            effect_forces)
 from .chain import Array, LumpedChain
 from .forcing import Forcing, NoForcing
 from .resistance import JointResistance
@@ -63,7 +64,7 @@ def base_size(n: int) -> int:
 
 
 def packed_size(n: int) -> int:
-    return base_size(n) + 1 + len(INDEX_FIELDS) * n + len(SCALAR_FIELDS) + 1
+    return base_size(n) + 1 + len(FLAG_EFFECTS) + len(INDEX_FIELDS) * n + len(SCALAR_FIELDS) + 1
 
 
 #: every field of ``Effects``, in packing order: per-index (n values), then scalar
@@ -118,6 +119,13 @@ class Effects:
         on = {k: v for k, v in self._values.items() if v is not None}
         return f"Effects(n={self.n}, {on})"
 
+    def replace(self, **fields: Array | float | None) -> "Effects":
+        """A copy with ``fields`` changed (the others, and g, kept)."""
+        values = {k: v for k, v in self._values.items() if v is not None}
+        g = fields.pop("gravity_mps2", self.gravity_mps2)
+        values.update(fields)
+        return Effects(self.n, gravity_mps2=g, **values)
+
     def vector(self, name: str, default: float | None = None) -> Array:
         """A per-index field as (n,) (its kernel default, or ``default``, where not given)."""
         v = getattr(self, name)
@@ -146,7 +154,9 @@ class Effects:
             raise ValueError("load-dependent friction needs tail_mass_kg and length_m (a physical chain)")
         per = [np.nan_to_num(self.vector(f[0])) for f in INDEX_FIELDS]
         scalar = [float(getattr(self, f[0])) for f in SCALAR_FIELDS]
-        return np.concatenate([[1.0 if self.active else 0.0], *per, scalar, [self.gravity_mps2]])
+        flags = [1.0 if any(f[3] == e and f[2] and np.any(v != 0.0) for f, v in zip(INDEX_FIELDS, per)) else 0.0
+                 for e in FLAG_EFFECTS]
+        return np.concatenate([[1.0 if self.active else 0.0], flags, *per, scalar, [self.gravity_mps2]])
 
 
 _SCALAR_NAMES = frozenset(f[0] for f in SCALAR_FIELDS)

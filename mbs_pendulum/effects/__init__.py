@@ -34,8 +34,9 @@ _INFRASTRUCTURE = {"base", "terms", "kernel_source"}
 
 
 def _discover() -> dict[str, Effect]:
-    """Every ``Effect`` subclass defined in a module of this package, ordered by its
-    ``offer_order`` (then name): an effect is registered by writing its module."""
+    """Every ``Effect`` subclass defined in a module of this package (and the instances a
+    module lists in ``EFFECTS``, the dictionary's terms), ordered by ``offer_order`` (then
+    name): an effect is registered by writing its module."""
     found: list[Effect] = []
     for info in pkgutil.iter_modules(__path__):
         if info.name in _INFRASTRUCTURE or info.name.startswith("_"):
@@ -45,6 +46,7 @@ def _discover() -> dict[str, Effect]:
             if isinstance(obj, type) and issubclass(obj, Effect) and obj.__module__ == module.__name__ \
                     and "name" in vars(obj):
                 found.append(obj())
+        found += list(getattr(module, "EFFECTS", []))
     found.sort(key=lambda e: (e.offer_order, e.name))
     names = [e.name for e in found]
     if len(set(names)) != len(names):

@@ -122,6 +122,8 @@ class Motion:
     K: np.ndarray
     Mg: np.ndarray
     eps: np.ndarray
+    #: sample times [s], (N, 1) (None: 0)
+    t: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -172,6 +174,8 @@ class Effect:
     kernel_term: ClassVar[str | None] = None
     #: the registry's order (candidates are offered in it; joint, link, then channel terms)
     offer_order: ClassVar[int] = 100
+    #: offered by close-loop's forward step (False: only proposed by discovery)
+    offered: ClassVar[bool] = True
     #: kernel fields the term reads besides its coefficients: (name, default), per index
     context_fields: ClassVar[tuple[tuple[str, float], ...]] = ()
 
@@ -244,7 +248,8 @@ class Effect:
         if not any(np.any(a) for a in amps):
             return None, None
         load = m.bearing_force(eff) if self.kernel_term == "bearing" else None
-        s = State(phi=m.phi, w=m.w, psi=m.psi, psi_dot=m.psi_dot, eps=m.eps, load=load)
+        s = State(phi=m.phi, w=m.w, psi=m.psi, psi_dot=m.psi_dot, eps=m.eps, load=load,
+                  t=0.0 if m.t is None else m.t)
         tau = self.torque(s, Coefficients(coef), NUMPY_OPS)
         tau = np.broadcast_to(tau, m.psi.shape)
         return (None, -tau) if self.kernel_term == "link" else (tau, None)

@@ -6,9 +6,10 @@ them, so the kernels import nothing from here at run time. This module decides
 - the layout of the effects' block of the kernels' parameter vector p (``kernel_layout``):
 
       p[oX]                                   1.0 if any effect is on (the switch)
-      p[oX + 1 + k n + j]                     per-index field k at joint/link j (0-based)
-      p[oX + 1 + K n + m]                     scalar field m (a global term: the motor lag)
-      p[oX + 1 + K n + M]                     gravity g [m/s^2] (the reaction force)
+      p[oX + 1 + e]                           1.0 if effect e (``flag_effects``) is on
+      p[oX + 1 + E + k n + j]                 per-index field k at joint/link j (0-based)
+      p[oX + 1 + E + K n + m]                 scalar field m (a global term: the motor lag)
+      p[oX + 1 + E + K n + M]                 gravity g [m/s^2] (the reaction force)
 
   in registry order: each effect's kernel coefficients, then the context fields its term
   reads (the reaction force's tail masses and lengths, once);
@@ -57,6 +58,12 @@ def kernel_effects(registry: dict[str, Effect]) -> list[Effect]:
     if sum(e.kernel_term == "drive_lag" for e in effects) > 1:
         raise ValueError("the kernels carry one drive-lag state")
     return effects
+
+
+def flag_effects(registry: dict[str, Effect]) -> list[str]:
+    """The effects with a joint, link or bearing term, in order: each has a switch in p, so
+    the kernels skip an effect that is off with one test."""
+    return [e.name for e in kernel_effects(registry) if e.kernel_term in ("joint", "link", "bearing")]
 
 
 def kernel_layout(registry: dict[str, Effect]) -> tuple[list[KernelField], list[KernelField]]:

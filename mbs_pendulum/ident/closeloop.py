@@ -53,6 +53,7 @@ from .fitting import (
     fit_structure,
     print_progress,
 )
+from .discovery import DiscoveryResult, DiscoverySettings, discover
 from .parameters import EffectTerm, ModelStructure, effect_parameters
 from .problem import IdentificationProblem, RunData, estimate_noise_floor, prepare_runs
 from .shooting import HorizonPlan, plan_stages
@@ -76,6 +77,11 @@ class CloseLoopSettings:
     #: later fraction of every run held out for validation inside the loop (0: none)
     validation_fraction: float = 0.25
     ic_window_s: float = 0.05
+    #: when no library term is kept, search the equation-error residual over the dictionary
+    #: (``discovery``) and re-fit its proposals. Off by default: on virtual-rig data the
+    #: regression does not yet separate 0.01 N m terms from the derivatives' noise (issue 11)
+    discover: bool = False
+    discovery: DiscoverySettings = field(default_factory=DiscoverySettings)
 
 
 @dataclass
@@ -207,6 +213,35 @@ def drop_redundant(current: IdentificationResult, current_held: float | None, ac
     return current, current_held, tests, removed
 
 
+def discovery_round(current: IdentificationResult, prior: dict[str, float], runs: list[RunData],
+                    eq_runs: list[RunData], settings: "CloseLoopSettings", exclude: list[EffectTerm],
+                    say) -> tuple[dict | None, IdentificationResult | None, DiscoveryResult]:
+    """Discovery (``discovery.discover``) on the current fit's equation error; its proposals
+    are screened from their regression coefficients (in parallel) and the best is re-fitted
+    from five starts as a library term is. Returns (candidate, fit, discovery result); the
+    candidate is None when nothing was proposed."""
+    found = discover(current.structure, current.values, eq_runs, exclude, settings.discovery)
+    props = found.proposals
+    say("  discovery: " + (", ".join(f"{c.expression()} (inclusion {c.inclusion:.2f}, {100 * c.explained:.0f} %)"
+                                     for c in props) or "no term of the dictionary is proposed"))
+    if not props:
+        return None, None, found
+    jobs = []
+    for c in props:
+        s = current.structure.with_term(c.term)
+        prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
+        start = s.values()
+        for p in effect_parameters(c.term, 1.0):
+            q = s.parameter(p.name)
+            start[p.name] = float(np.clip(c.coefficient_nm, q.lower, q.upper))
+        jobs.append((s, runs, prob.pack(start, current.x0s), settings.screen_iterations))
+    results = _pool_map(_screen_one, jobs, settings.workers)
+    k = int(np.argmin([f for f, _ in results]))
+    cand = {"term": props[k].term, "structure": jobs[k][0], "z": results[k][1], "fcr": results[k][0]}
+    fit = refit_from_starts(current, prior, cand, runs, settings.max_iterations, settings.workers)
+    return cand, fit, found
+
+
 def localise(res: IdentificationResult, runs: list[RunData]) -> dict:
     """Where the residual lives: per-link share of the squared residual, and the (link,
     state variable) whose bin means explain most of it."""
@@ -275,39 +310,62 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     rounds: list[dict] = []
     forced = data.amplitude_nm is not None
     dropped: list[EffectTerm] = []  # a term the backward step removed is not offered again
-    while len(accepted) < settings.max_effects and current.fcr > settings.floor_factor * floor_eff:
-        candidates = [t for t in current.structure.candidate_terms(forced) if t not in dropped]
-        if not candidates:
-            break
-        ranked = screen_terms(current, runs, candidates, floor_eff, settings.screen_iterations, settings.workers)
-        say(f"  F_cr {current.fcr:.3e} = {current.fcr / floor:.2f} x floor; best: " +
-            ", ".join(f"{d['term'].label()} {d['score']:.2f}" for d in ranked[:5]))
-        cand = ranked[0]
-        fit = refit_from_starts(current, prior, cand, runs, settings.max_iterations, settings.workers)
-        fit_held = heldout(fit)
-        say(f"    + {cand['term'].label()}: F_cr {fit.fcr:.3e}" +
-            ("" if fit_held is None else f", held-out RMS {current_held:.3e} -> {fit_held:.3e} rad"))
+    eq_runs = prepare_runs(fit_data, None, None, settings.drive_timing) if settings.discover else []
+    rejected_discovered: list[EffectTerm] = []
+
+    def judge(fit: IdentificationResult, fit_held: float | None) -> tuple[float, float, bool, bool]:
         excess = current.fcr - floor_eff
         share = (current.fcr - fit.fcr) / excess if excess > 0 else 0.0
         drop = 1.0 - fit.fcr / current.fcr
         held_ok = fit_held is None or current_held is None or fit_held < current_held
-        rounds.append({"fcr_before": current.fcr,
-                       "ranked": [{k: v for k, v in d.items() if k not in ("term", "structure", "z")}
-                                  for d in ranked],
-                       "chosen": cand["term"].to_json(), "fcr_chosen": fit.fcr,
-                       "explained_share": share, "fcr_drop": drop,
-                       "heldout_rms_before": current_held, "heldout_rms_after": fit_held,
-                       "kept": bool((share >= settings.min_share or drop >= settings.min_drop) and held_ok)})
-        if share < settings.min_share and drop < settings.min_drop:
-            say(f"  no significant addition (best {cand['term'].label()}: {100 * share:.0f} % of the excess, "
-                f"F_cr {100 * drop:.0f} % lower)")
+        return share, drop, held_ok, bool((share >= settings.min_share or drop >= settings.min_drop) and held_ok)
+
+    while len(accepted) < settings.max_effects and current.fcr > settings.floor_factor * floor_eff:
+        candidates = [t for t in current.structure.candidate_terms(forced) if t not in dropped]
+        record: dict = {"fcr_before": current.fcr, "heldout_rms_before": current_held, "ranked": []}
+        kept, term = False, None
+        if candidates:
+            ranked = screen_terms(current, runs, candidates, floor_eff, settings.screen_iterations, settings.workers)
+            say(f"  F_cr {current.fcr:.3e} = {current.fcr / floor:.2f} x floor; best: " +
+                ", ".join(f"{d['term'].label()} {d['score']:.2f}" for d in ranked[:5]))
+            cand = ranked[0]
+            fit = refit_from_starts(current, prior, cand, runs, settings.max_iterations, settings.workers)
+            fit_held = heldout(fit)
+            say(f"    + {cand['term'].label()}: F_cr {fit.fcr:.3e}" +
+                ("" if fit_held is None else f", held-out RMS {current_held:.3e} -> {fit_held:.3e} rad"))
+            share, drop, held_ok, kept = judge(fit, fit_held)
+            record.update({"ranked": [{k: v for k, v in d.items() if k not in ("term", "structure", "z")}
+                                      for d in ranked],
+                           "chosen": cand["term"].to_json(), "fcr_chosen": fit.fcr, "explained_share": share,
+                           "fcr_drop": drop, "heldout_rms_after": fit_held, "kept": kept})
+            term = cand["term"]
+            if not kept:
+                say(f"  {cand['term'].label()}: {100 * share:.0f} % of the excess, F_cr {100 * drop:.0f} % lower"
+                    + ("" if held_ok else ", held-out error not lower") + ": not kept")
+        if not kept and settings.discover:
+            dcand, dfit, found = discovery_round(current, prior, runs, eq_runs, settings,
+                                                 rejected_discovered, say)
+            record["discovery"] = found.to_json()
+            if dcand is not None:
+                dheld = heldout(dfit)
+                share, drop, held_ok, kept = judge(dfit, dheld)
+                say(f"    + {dcand['term'].label()}: F_cr {dfit.fcr:.3e}" +
+                    ("" if dheld is None else f", held-out RMS {current_held:.3e} -> {dheld:.3e} rad") +
+                    ("" if kept else ": not kept"))
+                record.update({"chosen": dcand["term"].to_json(), "fcr_chosen": dfit.fcr, "explained_share": share,
+                               "fcr_drop": drop, "heldout_rms_after": dheld, "kept": kept})
+                record["discovery"]["refit"] = {"term": dcand["term"].to_json(), "fcr": dfit.fcr,
+                                                "heldout_rms": dheld, "kept": kept}
+                if kept:
+                    fit, fit_held, term = dfit, dheld, dcand["term"]
+                else:
+                    rejected_discovered.append(dcand["term"])
+        rounds.append(record)
+        if not kept:
             break
-        if not held_ok:
-            say(f"  {cand['term'].label()} lowers F_cr but not the held-out error: not kept")
-            break
-        accepted.append(cand["term"])
+        accepted.append(term)
         current, current_held = fit, fit_held
-        say(f"  added {cand['term'].label()}: F_cr {current.fcr:.3e} ({current.fcr / floor:.2f} x floor)")
+        say(f"  added {term.label()}: F_cr {current.fcr:.3e} ({current.fcr / floor:.2f} x floor)")
         if len(accepted) > 1:
             current, current_held, tests, removed = drop_redundant(current, current_held, accepted, runs,
                                                           settings.floor_factor * floor_eff, settings.min_drop / 2,

@@ -88,9 +88,17 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
         md.append(f"- held-out RMS (later part of every run, state from its first samples): "
                   f"{res.heldout_before:.4e} rad before, {res.heldout_after:.4e} rad after")
     for r in res.rounds:
+        if "chosen" not in r:
+            md.append(f"- step: no candidate left (F_cr {r['fcr_before']:.4e} rad²)")
+            continue
         md.append(f"- step: {r['chosen']} F_cr {r['fcr_before']:.4e} -> {r['fcr_chosen']:.4e} rad², held-out "
                   f"{_fmt(r.get('heldout_rms_before'))} -> {_fmt(r.get('heldout_rms_after'))} rad: "
                   f"{'kept' if r.get('kept') else 'not kept'}")
+        if "discovery" in r:
+            props = [c for c in r["discovery"]["candidates"] if c["proposed"]]
+            md.append("  - discovery proposed: " + (", ".join(f"{c['expression']} (inclusion {c['inclusion']:.2f})"
+                                                            for c in props) or "nothing")
+                      + f"; {len(r['discovery']['candidates']) - len(props)} dictionary terms rejected (report.json)")
         for b in r.get("backward", []):
             md.append(f"  - re-tested without {b['term']}: F_cr {b['fcr_without']:.4e} rad², held-out "
                       f"{_fmt(b.get('heldout_rms_without'))} rad: {'removed' if b['dropped'] else 'kept'}")

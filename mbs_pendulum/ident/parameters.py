@@ -44,6 +44,11 @@ class EffectTerm:
         return f"{self.name}[{self.key} {self.index}]" if self.index else self.name
 
     def to_json(self) -> dict:
+        """{"name": ..., "joint"/"link"/"channel": index}; a dictionary term found by discovery
+        is {"name": "discovered", "joint"/"link": index, "term": its dictionary name}."""
+        effect = REGISTRY.get(self.name)
+        if effect is not None and not effect.offered:
+            return {"name": "discovered", self.key: self.index, "term": self.name.removeprefix("discovered_")}
         return {"name": self.name, self.key: self.index} if self.index else {"name": self.name}
 
 
@@ -183,10 +188,11 @@ class ModelStructure:
                        terms=[t for t in self.terms if t != term])
 
     def candidate_terms(self, forced: bool) -> list[EffectTerm]:
-        """Every library term not yet in the model (drive terms only for forced data)."""
+        """Every library term not yet in the model (drive terms only for forced data; the
+        dictionary's terms only through discovery)."""
         out = []
         for name, effect in REGISTRY.items():
-            if effect.global_term and not forced:
+            if (effect.global_term and not forced) or not effect.offered:
                 continue
             out += [EffectTerm(name, k) for k in effect.indices(self.n)]
         return [t for t in out if t not in self.terms]

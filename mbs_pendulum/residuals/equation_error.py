@@ -29,7 +29,7 @@ def _odd_window(window_s: float, dt: float, polyorder: int) -> int:
     return w
 
 
-def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array) -> Array:
+def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array, t: Array | None = None) -> Array:
     """Left-hand side of the equations of motion without the drive, per sample [N m], (N, n):
 
         M(psi) psi_ddot + S(psi) psi_dot^2 + D^T M_R(D psi_dot) + G(psi)   (+ effects)
@@ -62,7 +62,8 @@ def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array) ->
         from ..effects.base import Motion
 
         m = Motion(psi, psi_dot, psi_ddot, w, relative_velocity(psi), c, s, v2,
-                   TWO_OVER_PI * np.arctan(model.resistance.eps_s * w), K, Mg, np.asarray(model.resistance.eps_s, float))
+                   TWO_OVER_PI * np.arctan(model.resistance.eps_s * w), K, Mg, np.asarray(model.resistance.eps_s, float),
+                   None if t is None else np.asarray(t, float).reshape(-1, 1))
         for effect in REGISTRY.values():
             joint, absolute = effect.lhs_torques(eff, m)
             if joint is not None:
@@ -159,7 +160,7 @@ def equation_error(model: ChainModel, t: np.ndarray, psi: np.ndarray, torque_nm:
     pdd = savgol_filter(P, w, polyorder, deriv=2, delta=dt, axis=0)
     sl = slice(h, n_s - h)
     ps, pd, pdd = ps[sl], pd[sl], pdd[sl]
-    tau = chain_lhs(model, ps, pd, pdd)
+    tau = chain_lhs(model, ps, pd, pdd, tt[sl])
     if torque_nm is None:
         drive = np.zeros(n_s)
     else:

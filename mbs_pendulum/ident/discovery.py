@@ -1,0 +1,234 @@
+"""Discovery of a missing torque term by sparse regression on the equation error.
+
+When no library effect brings the residual near the noise floor, close-loop searches the
+torque-space residual of the current fit over the dictionary of candidate terms
+(``effects.dictionary``): at the samples of every fitted run (full rate, whole runs)
+
+    r = M(psi) psi_ddot + S(psi) psi_dot^2 + D^T M_R + G(psi) (+ effects) - e_1 tau_drive
+
+(``residuals.equation_error``, Savitzky-Golay derivatives, samples near a drive jump left
+out), and each dictionary term k at joint/link j gives the column g_kj = the change of the
+left-hand side for a unit coefficient (``chain_lhs`` with and without it). A missing term
+sum theta_kj g_kj ~ -r is sought sparse:
+
+1. rows weighted by 1 / sigma_i, sigma_i the robust spread (1.4826 MAD) of link i's residual;
+   samples kept one per filter window (the filter correlates neighbours); the span of the
+   base model's own linear parameters (inertia, gravity, eq. 3's friction: the equation-error
+   start's regressor) is projected out of the residual and the columns, so that a term a
+   re-fit of those parameters would absorb (sin psi_1 at joint 1 is gravity) is not
+   proposed; columns then scaled to unit norm;
+2. scikit-learn's ``LassoLarsIC`` (the lasso path, the step chosen by BIC) on all samples,
+   and on ``n_bootstrap`` moving-block bootstrap resamples (blocks of ``block_s``): a term's
+   *inclusion* is the share of resamples that select it (stability selection);
+3. a term is proposed if its inclusion is >= ``min_inclusion`` and it explains at least
+   ``min_explained`` of the weighted residual sum of squares (its drop when the term is
+   removed from the least-squares fit of the selected set); proposals are ranked by that
+   share, the coefficient of the least-squares fit is its start.
+
+Each proposal is then an effect of the registry: close-loop re-fits it in the full
+output-error model and keeps it only if it lowers F_cr and the held-out error
+(``closeloop``). Everything not proposed is listed with its reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..effects import REGISTRY
+from ..effects.dictionary import DictionaryTerm
+from ..residuals.equation_error import chain_lhs
+from ..residuals.weak_form import base_columns, weak_residual, window_integrals
+from .parameters import EffectTerm, ModelStructure
+from .problem import RunData
+
+
+@dataclass
+class DiscoverySettings:
+    n_bootstrap: int = 30
+    block_s: float = 1.0
+    min_inclusion: float = 0.7
+    min_explained: float = 0.02
+    max_proposals: int = 3
+    #: the weak form's integration windows [s] and its first-derivative filter
+    #: (Savitzky-Golay, ``smooth_s`` [s], ``polyorder``)
+    window_s: float = 0.2
+    smooth_s: float = 0.05
+    polyorder: int = 3
+    seed: int = 0
+
+
+@dataclass
+class Candidate:
+    """One dictionary term at one place and what the regression made of it."""
+
+    term: EffectTerm
+    coefficient_nm: float = 0.0
+    inclusion: float = 0.0
+    explained: float = 0.0
+    proposed: bool = False
+    reason: str = ""
+
+    @property
+    def effect(self) -> DictionaryTerm:
+        return REGISTRY[self.term.name]  # type: ignore[return-value]
+
+    def expression(self) -> str:
+        return self.effect.expression(self.term.index, self.coefficient_nm)
+
+    def to_json(self) -> dict:
+        return {**self.term.to_json(), "expression": self.expression(), "coefficient_nm": self.coefficient_nm,
+                "inclusion": self.inclusion, "explained_share": self.explained, "proposed": self.proposed,
+                "reason": self.reason}
+
+
+@dataclass
+class DiscoveryResult:
+    candidates: list[Candidate]
+    n_samples: int
+    weighted_rss: float
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def proposals(self) -> list[Candidate]:
+        return sorted([c for c in self.candidates if c.proposed], key=lambda c: -c.explained)
+
+    def to_json(self) -> dict:
+        return {"n_samples": self.n_samples, "notes": self.notes,
+                "candidates": [c.to_json() for c in sorted(self.candidates, key=lambda c: -c.inclusion)]}
+
+
+def dictionary_terms(n: int, exclude: list[EffectTerm] = ()) -> list[EffectTerm]:
+    """Every dictionary term at every joint/link, those in ``exclude`` left out."""
+    out = [EffectTerm(name, k) for name, e in REGISTRY.items() if isinstance(e, DictionaryTerm)
+           for k in e.indices(n)]
+    return [t for t in out if t not in exclude]
+
+
+def _with_unit(model, term: EffectTerm):
+    """The model with term's coefficient 1 at its index (on top of its effects)."""
+    from analytic import ChainModel
+
+    (c,) = REGISTRY[term.name].kernel_coefficients()
+    vec = np.zeros(model.n_links)
+    vec[term.index - 1] = 1.0
+    return ChainModel(model.lumped, model.resistance, model.forcing, model.effects.replace(**{c.kernel_field: vec}))
+
+
+def weak_regression(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
+                    terms: list[EffectTerm], st: "DiscoverySettings") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(y, Theta, Phi): the weak-form residual r of every run (``residuals.weak_form``: the
+    equations integrated over windows of ``st.window_s``), as y = -r stacked over windows
+    and links; the unit-coefficient columns of ``terms``; and the base model's own linear
+    parameters' columns (inertia, gravity, eq. 3's friction), whose span a discovered term
+    must leave. Sensor offsets are removed from the angles first."""
+    offset = structure.sensor_offset(values)
+    ys, thetas, phis = [], [], []
+    for run in runs:
+        model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
+        drive = None if run.u is None else np.array([model.forcing.value(float(t)) for t in run.t])
+        try:
+            wr = weak_residual(model, run.t, run.psi - offset, drive, st.window_s, st.smooth_s, st.polyorder)
+        except ValueError:
+            continue
+        ps, pd, tt, win = wr["psi"], wr["psi_dot"], wr["t"], wr["windows"]
+        if win.shape[0] < 2:
+            continue
+        base = chain_lhs(model, ps, pd, np.zeros_like(ps), tt)
+        cols = [window_integrals(chain_lhs(_with_unit(model, term), ps, pd, np.zeros_like(ps), tt) - base,
+                                 tt, win).reshape(-1) for term in terms]
+        ys.append(-wr["residual"].reshape(-1))
+        thetas.append(np.column_stack(cols) if cols else np.zeros((win.shape[0] * model.n_links, 0)))
+        phis.append(base_columns(ps, pd, tt, win, model.resistance.eps_s))
+    if not ys:
+        raise ValueError("no run is long enough for the weak form")
+    return np.concatenate(ys), np.vstack(thetas), np.vstack(phis)
+
+
+def _select(Theta: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Support of the lasso step chosen by BIC (columns of unit norm)."""
+    from sklearn.linear_model import LassoLarsIC
+
+    if Theta.shape[1] == 0:
+        return np.zeros(0, dtype=bool)
+    fit = LassoLarsIC(criterion="bic", fit_intercept=False).fit(Theta, y)
+    return np.abs(fit.coef_) > 0
+
+
+def _rss(Theta: np.ndarray, y: np.ndarray, cols: np.ndarray) -> tuple[float, np.ndarray]:
+    if not cols.any():
+        return float(y @ y), np.zeros(0)
+    coef, *_ = np.linalg.lstsq(Theta[:, cols], y, rcond=None)
+    r = y - Theta[:, cols] @ coef
+    return float(r @ r), coef
+
+
+def discover(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
+             exclude: list[EffectTerm] = (), settings: DiscoverySettings | None = None) -> DiscoveryResult:
+    """Sparse regression of the equation-error residual on the dictionary (module docstring)."""
+    st = settings or DiscoverySettings()
+    n = structure.n
+    terms = dictionary_terms(n, list(exclude) + list(structure.terms))
+    y, Theta, Phi = weak_regression(structure, values, runs, terms, st)
+    # weight the rows of link i by 1 / sigma_i (robust), the columns to unit norm
+    Y = y.reshape(-1, n)
+    sigma = 1.4826 * np.median(np.abs(Y - np.median(Y, axis=0)), axis=0)
+    sigma = np.where(sigma > 0, sigma, max(float(np.max(sigma)), 1e-12))
+    w = np.tile(1.0 / sigma, Y.shape[0])
+    yw, Tw = y * w, Theta * w[:, None]
+    # what the base model's own parameters can absorb is no discovery: project it out
+    # (B_1, the first column, stays fixed: the left-hand side is linear in the parameters, so
+    # with all of them free the whole equation, a zero-torque model, would be in the span)
+    Q, _ = np.linalg.qr(Phi[:, 1:] * w[:, None])
+    raw = np.linalg.norm(Tw, axis=0)
+    yw = yw - Q @ (Q.T @ yw)
+    Tw = Tw - Q @ (Q.T @ Tw)
+    norm = np.linalg.norm(Tw, axis=0)
+    live = norm > 1e-3 * np.maximum(raw, 1e-300)
+    Tn = np.where(live, Tw / np.where(live, norm, 1.0), 0.0)
+    chosen = _select(Tn, yw)
+    # stability: moving-block bootstrap over samples (rows come in groups of n links)
+    rng = np.random.default_rng(st.seed)
+    n_s = Y.shape[0]
+    block = max(int(round(st.block_s / st.window_s)), 1)  # one row block per window
+    hits = np.zeros(len(terms))
+    for _ in range(st.n_bootstrap):
+        starts = rng.integers(0, max(n_s - block, 1), size=max(n_s // block, 1))
+        idx = (starts[:, None] + np.arange(block)[None, :]).reshape(-1)
+        idx = idx[idx < n_s]
+        rows = (idx[:, None] * n + np.arange(n)[None, :]).reshape(-1)
+        hits += _select(Tn[rows], yw[rows])
+    inclusion = hits / max(st.n_bootstrap, 1)
+    rss0 = float(yw @ yw)
+    stable = chosen & (inclusion >= st.min_inclusion) & live
+    rss_all, coef = _rss(Tn, yw, stable)
+    full_coef = np.zeros(len(terms))
+    full_coef[stable] = coef / norm[stable]
+    cands = []
+    idx_stable = np.nonzero(stable)[0]
+    for k, term in enumerate(terms):
+        c = Candidate(term, float(full_coef[k]), float(inclusion[k]))
+        if not live[k]:
+            c.reason = "the base model's parameters already span it (or it does not vary on these runs)"
+        elif not chosen[k] or inclusion[k] < st.min_inclusion:
+            c.reason = (f"selected in {100 * inclusion[k]:.0f} % of {st.n_bootstrap} bootstrap fits "
+                        f"(< {100 * st.min_inclusion:.0f} %)" + ("" if chosen[k] else "; not selected on all data"))
+        else:
+            without = stable.copy()
+            without[k] = False
+            rss_k, coef_k = _rss(Tn, yw, without)
+            c.explained = float((rss_k - rss_all) / max(rss0, 1e-300))
+            if c.explained < st.min_explained:
+                c.reason = f"explains {100 * c.explained:.1f} % of the torque residual (< {100 * st.min_explained:.0f} %)"
+            else:
+                c.proposed = True
+                c.reason = "proposed"
+        cands.append(c)
+    ranked = sorted([c for c in cands if c.proposed], key=lambda c: -c.explained)
+    for c in ranked[st.max_proposals:]:
+        c.proposed = False
+        c.reason = f"ranked below the first {st.max_proposals} proposals"
+    notes = [f"{len(terms)} dictionary terms, {n_s} windows of {st.window_s:g} s (weak form), "
+             f"{len(idx_stable)} stable; residual explained by them {100 * (1 - rss_all / max(rss0, 1e-300)):.1f} %"]
+    return DiscoveryResult(cands, int(n_s), rss0, notes)
