@@ -31,17 +31,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", default=os.environ.get("MBS_PENDULUM_DATA", str(REPO.parent / "shared" / "data")))
     ap.add_argument("--sets", default="single,double,triple")
     ap.add_argument("--reuse", action="store_true", help="use existing reports in the output folder")
+    ap.add_argument("--no-discover", dest="discover", action="store_false",
+                    help="close-loop --no-discover (no search of the dictionary)")
+    ap.add_argument("--out", default=None, help="output folder (default comparisons/output/multiarm)")
     args = ap.parse_args(argv)
+    out_root = Path(args.out) if args.out else OUT
     rows = []
     for name in args.sets.split(","):
         folder = Path(args.data) / "multiarm" / name
         if not folder.is_dir():
             print(f"{folder} not found: skipped", file=sys.stderr)
             continue
-        out = OUT / name
+        out = out_root / name
         if not (args.reuse and (out / "report.json").is_file()):
             subprocess.run([sys.executable, "-m", "mbs_pendulum.cli", "close-loop", str(folder), "--out", str(out),
-                            "--holdout", "0.25", "--quiet"], check=True)
+                            "--holdout", "0.25", "--quiet"] + ([] if args.discover else ["--no-discover"]), check=True)
         doc = json.loads((out / "report.json").read_text())
         hold = doc["holdout"]
         row = {"set": name, "verdict": doc["verdict"], "effect_added": doc["effect_added"],
@@ -56,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
             row[proto] = {"published_rms_rad": pub, "base_rms_rad": base, "ours_rms_rad": ours,
                           "reduction_percent": 100 * (1 - ours / pub)}
         rows.append(row)
-    OUT.mkdir(parents=True, exist_ok=True)
+    out_root.mkdir(parents=True, exist_ok=True)
     lines = ["| rig | held-out pieces | protocol | published RMS [rad] | ours, base [rad] | ours, after close-loop [rad] "
              "| change vs published | verdict (effects kept) | close-loop time |",
              "| --- | ---: | --- | ---: | ---: | ---: | ---: | --- | ---: |"]
@@ -68,8 +72,8 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"| {r['set']} | {len(r['held_out'])} | {PROTOCOLS[proto]} | {q['published_rms_rad']:.3e} | "
                          f"{q['base_rms_rad']:.3e} | {q['ours_rms_rad']:.3e} | {-q['reduction_percent']:+.0f} % | "
                          f"{r['verdict']} ({eff}) | {r['seconds']:.0f} s |")
-    (OUT / "table.md").write_text("\n".join(lines) + "\n")
-    (OUT / "table.json").write_text(json.dumps(rows, indent=2))
+    (out_root / "table.md").write_text("\n".join(lines) + "\n")
+    (out_root / "table.json").write_text(json.dumps(rows, indent=2))
     print("\n".join(lines))
     return 0
 

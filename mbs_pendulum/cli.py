@@ -103,7 +103,7 @@ def cmd_close_loop(args: argparse.Namespace) -> int:
     if not 0 <= args.validation < 1:
         raise MbsPendulumError(f"--validation {args.validation}: give a fraction in [0, 1)")
     settings = CloseLoopSettings(max_effects=args.max_effects, horizon_s=args.horizon, drive_timing=args.drive_timing,
-                                 validation_fraction=args.validation)
+                                 validation_fraction=args.validation, discover=args.discover)
     res = close_loop(data, args.model, args.out, settings, fit_runs, parse_set(args.set), args.quiet)
     print(f"close-loop: verdict {res.verdict}; effects {[t.label() for t in res.accepted] or 'none'}; "
           f"F_cr {res.base.fcr:.3e} -> {res.final.fcr:.3e} rad^2 (floor {res.noise_floor:.3e}); "
@@ -200,6 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
             i.add_argument("--max-effects", type=int, default=3, help="most effects to add (default 3)")
             i.add_argument("--validation", type=float, default=0.25, metavar="F",
                            help="later fraction of every run held out to accept effects (default 0.25)")
+            i.add_argument("--no-discover", dest="discover", action="store_false",
+                           help="do not search the dictionary of candidate terms when no library effect is kept")
         i.set_defaults(func=func)
 
     pr = sub.add_parser("predict", help="open-loop prediction of every run of a data folder")

@@ -32,6 +32,9 @@
    Once a second term is in, every earlier one is re-tested by a fit without it
    (``drop_redundant``, the backward step of stepwise regression) and goes if it is no
    longer needed; a term so removed is not offered again.
+   When no library term is kept, ``discovery`` searches the weak-form residual over the
+   dictionary of candidate terms; its best proposal is re-fitted the same way and kept on
+   the same tests (``discovery_round``).
 5. Verdict: ``effect_found`` if the effects added bring F_cr to <= floor_factor x floor;
    otherwise ``unexplained``, with the residual localised (link, state variable) and
    any partial improvement reported but not claimed as the missing physics.
@@ -77,10 +80,9 @@ class CloseLoopSettings:
     #: later fraction of every run held out for validation inside the loop (0: none)
     validation_fraction: float = 0.25
     ic_window_s: float = 0.05
-    #: when no library term is kept, search the equation-error residual over the dictionary
-    #: (``discovery``) and re-fit its proposals. Off by default: on virtual-rig data the
-    #: regression does not yet separate 0.01 N m terms from the derivatives' noise (issue 11)
-    discover: bool = False
+    #: when no library term is kept, search the weak-form residual over the dictionary
+    #: (``discovery``) and re-fit its proposals
+    discover: bool = True
     discovery: DiscoverySettings = field(default_factory=DiscoverySettings)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..config import ChainConfig
 from ..data import ExperimentSet
-from ..plotting.identification import plot_decay, plot_residual_series
+from ..plotting.identification import plot_decay, plot_discovered_term, plot_residual_series
 from ..plotting.residuals import plot_state_bins, plot_whiteness
 from ..residuals import run_diagnostics
 from .closeloop import CloseLoopResult
@@ -38,9 +38,10 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
     plot_whiteness(diag, out / "whiteness_before.png")
     plot_state_bins(diag, out / "state_bins_before.png")
     ranked = res.rounds[0]["ranked"] if res.rounds else []
+    discovered = _discovered_terms(res, data, out)
     doc = {
         "verdict": res.verdict,
-        "effect_added": [t.to_json() for t in res.accepted],
+        "effect_added": [discovered.get(t, t.to_json()) for t in res.accepted],
         "fcr_before": res.base.fcr,
         "fcr_after": res.final.fcr,
         "noise_floor_estimate": res.noise_floor,
@@ -102,6 +103,12 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
         for b in r.get("backward", []):
             md.append(f"  - re-tested without {b['term']}: F_cr {b['fcr_without']:.4e} rad², held-out "
                       f"{_fmt(b.get('heldout_rms_without'))} rad: {'removed' if b['dropped'] else 'kept'}")
+    for t in res.accepted:
+        if t in discovered:
+            d = discovered[t]
+            md += [f"- discovered term **{d['expression']}** (± {_fmt(d['standard_error_nm'])} N m), held-out RMS "
+                   f"{_fmt(d['heldout_rms_before'])} -> {_fmt(d['heldout_rms_after'])} rad", "",
+                   f"  ![the residual it removes]({d['figure']})", ""]
     if res.partial:
         md.append(f"- partial improvement by {', '.join(t.label() for t in res.partial)} did not reach the floor: "
                   "not claimed as the missing effect")
@@ -128,6 +135,38 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
            "![whiteness](whiteness_before.png)", "", "![state bins](state_bins_before.png)", ""]
     (out / "report.md").write_text("\n".join(md))
     return doc
+
+
+def _discovered_terms(res: CloseLoopResult, data: ExperimentSet, out: Path) -> dict:
+    """effect_added entries of the discovered terms: readable expression, coefficient and its
+    standard error, held-out RMS of the step that added it, and a figure of the weak-form
+    residual it removes (``discovered_<term>_<where><index>.png``)."""
+    from ..effects import REGISTRY
+    from .discovery import DiscoverySettings, weak_regression
+    from .problem import prepare_runs
+
+    out_terms = {}
+    for t in res.accepted:
+        effect = REGISTRY[t.name]
+        if effect.offered:
+            continue
+        (c,) = effect.coefficients
+        name = effect.parameter_name(c, t.index)
+        value = float(res.final.values[name])
+        se = res.final.uncertainty.get("standard_error", {}).get(name)
+        step = next((r for r in res.rounds if r.get("chosen") == t.to_json() and r.get("kept")), {})
+        fig = f"discovered_{effect.feature.key}_{t.key}{t.index}.png"
+        runs = prepare_runs(data, None)
+        st = DiscoverySettings()
+        y0, cols, _ = weak_regression(res.final.structure.without_term(t), res.final.values, runs, [t], st)
+        yf, _, _ = weak_regression(res.final.structure, res.final.values, runs, [], st)
+        n = res.final.structure.n
+        plot_discovered_term(-y0.reshape(-1, n), -yf.reshape(-1, n), -(cols[:, 0] * value).reshape(-1, n), t.index,
+                             out / fig, effect.expression(t.index, value))
+        out_terms[t] = {**t.to_json(), "expression": effect.expression(t.index, value), "coefficient_nm": value,
+                        "standard_error_nm": se, "heldout_rms_before": step.get("heldout_rms_before"),
+                        "heldout_rms_after": step.get("heldout_rms_after"), "figure": fig}
+    return out_terms
 
 
 def _fmt(x: float | None) -> str:

@@ -2,22 +2,22 @@
 
 When no library effect brings the residual near the noise floor, close-loop searches the
 torque-space residual of the current fit over the dictionary of candidate terms
-(``effects.dictionary``): at the samples of every fitted run (full rate, whole runs)
+(``effects.dictionary``), in its weak (momentum) form: over windows of ``window_s`` of every
+fitted run (full rate, whole runs)
 
-    r = M(psi) psi_ddot + S(psi) psi_dot^2 + D^T M_R + G(psi) (+ effects) - e_1 tau_drive
+    r_w = p(b) - p(a) + int_a^b ( C + D^T M_R + G (+ effects) - e_1 tau ) dt,
 
-(``residuals.equation_error``, Savitzky-Golay derivatives, samples near a drive jump left
-out), and each dictionary term k at joint/link j gives the column g_kj = the change of the
-left-hand side for a unit coefficient (``chain_lhs`` with and without it). A missing term
-sum theta_kj g_kj ~ -r is sought sparse:
+(``residuals.weak_form``: only first derivatives, so neither the second derivative's noise
+nor its truncation error, ~1 N m on a fast chaotic motion at 200 Hz, buries the term), and
+each dictionary term k at joint/link j gives the column g_kj = the window integral of its
+torque with a unit coefficient. A missing term sum theta_kj g_kj ~ -r is sought sparse:
 
-1. rows weighted by 1 / sigma_i, sigma_i the robust spread (1.4826 MAD) of link i's residual;
-   samples kept one per filter window (the filter correlates neighbours); the span of the
-   base model's own linear parameters (inertia, gravity, eq. 3's friction: the equation-error
-   start's regressor) is projected out of the residual and the columns, so that a term a
-   re-fit of those parameters would absorb (sin psi_1 at joint 1 is gravity) is not
-   proposed; columns then scaled to unit norm;
-2. scikit-learn's ``LassoLarsIC`` (the lasso path, the step chosen by BIC) on all samples,
+1. rows weighted by 1 / sigma_i, sigma_i the robust spread (1.4826 MAD) of link i's
+   residual; the span of the base model's own linear parameters (inertia, gravity, eq. 3's
+   friction; B_1 kept fixed, the gauge) is projected out of the residual and the columns,
+   so that a term a re-fit of those parameters would absorb (sin psi_1 at joint 1 is
+   gravity) is not proposed; columns then scaled to unit norm;
+2. scikit-learn's ``LassoLarsIC`` (the lasso path, the step chosen by BIC) on all windows,
    and on ``n_bootstrap`` moving-block bootstrap resamples (blocks of ``block_s``): a term's
    *inclusion* is the share of resamples that select it (stability selection);
 3. a term is proposed if its inclusion is >= ``min_inclusion`` and it explains at least
@@ -32,6 +32,7 @@ output-error model and keeps it only if it lowers F_cr and the held-out error
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -148,11 +149,14 @@ def weak_regression(structure: ModelStructure, values: dict[str, float], runs: l
 
 def _select(Theta: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Support of the lasso step chosen by BIC (columns of unit norm)."""
+    from sklearn.exceptions import ConvergenceWarning
     from sklearn.linear_model import LassoLarsIC
 
     if Theta.shape[1] == 0:
         return np.zeros(0, dtype=bool)
-    fit = LassoLarsIC(criterion="bic", fit_intercept=False).fit(Theta, y)
+    with warnings.catch_warnings():  # near-collinear columns end the path early: that is the answer
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        fit = LassoLarsIC(criterion="bic", fit_intercept=False).fit(Theta, y)
     return np.abs(fit.coef_) > 0
 
 

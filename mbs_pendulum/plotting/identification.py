@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -63,6 +64,26 @@ def plot_decay(base_series: dict, final_series: dict, path: Path, tail_fraction:
         ax.set_ylabel("angle [rad]")
     axes[1].set_xlabel("t [s]")
     axes[0].legend(ncol=n, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_discovered_term(before: np.ndarray, after: np.ndarray, term: np.ndarray, row: int, path: Path,
+                         title: str) -> Path:
+    """The weak-form residual [N m s] of link ``row`` (1-based) over the integration windows,
+    of the final model without the discovered term and with it, and the term's contribution."""
+
+    k = np.arange(before.shape[0])
+    fig, ax = plt.subplots(1, 1, figsize=(10, 3.2))
+    ax.plot(k, before[:, row - 1], lw=0.7, label="final model without the term")
+    ax.plot(k, after[:, row - 1], lw=0.7, label="final model")
+    ax.plot(k, term[:, row - 1], lw=0.9, ls="--", label="what the fitted term removes")
+    ax.set_xlabel("integration window (all fitted runs)")
+    ax.set_ylabel(f"weak-form residual, link {row} [N m s]")
+    ax.legend(fontsize=8)
+    ax.set_title(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
