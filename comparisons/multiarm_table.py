@@ -26,6 +26,29 @@ OUT = REPO / "comparisons" / "output" / "multiarm"
 PROTOCOLS = {"default": "from the first sample", "ic_window_0.05": "--ic-window 0.05"}
 
 
+def _e(x) -> str:
+    return "-" if x is None else f"{x:.3e}"
+
+
+def _steps(doc: dict) -> list[dict]:
+    """Each step of close-loop: the term tried (library or discovered, with its expression
+    as the dictionary proposed it), held-out RMS and F_cr before and after, kept or not."""
+    out = []
+    for r in doc.get("rounds", []):
+        if "chosen" not in r:
+            continue
+        c = r["chosen"]
+        term = f"{c['name']} {next((f'{k} {v}' for k, v in c.items() if k not in ('name', 'term')), '')}"
+        if c["name"] == "discovered":
+            props = {(p.get("term"), p.get("joint"), p.get("link")): p["expression"]
+                     for p in r["discovery"]["candidates"]}
+            term = props.get((c.get("term"), c.get("joint"), c.get("link")), term) + " (discovered)"
+        out.append({"term": term, "heldout_before": r.get("heldout_rms_before"),
+                    "heldout_after": r.get("heldout_rms_after"), "fcr_before": r.get("fcr_before"),
+                    "fcr_after": r.get("fcr_chosen"), "kept": bool(r.get("kept"))})
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=os.environ.get("MBS_PENDULUM_DATA", str(REPO.parent / "shared" / "data")))
@@ -52,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
                "partial_effects": doc["partial_effects"], "fcr_before": doc["fcr_before"],
                "fcr_after": doc["fcr_after"], "noise_floor": doc["noise_floor_estimate"],
                "held_out": doc["holdout_runs"], "seconds": doc["seconds"], "shooting": doc.get("shooting"),
-               "validation": doc.get("validation")}
+               "validation": doc.get("validation"), "steps": _steps(doc)}
         for proto in PROTOCOLS:
             pub = hold["published"]["protocols"][proto]["rms_rad"]
             base = hold["base"]["protocols"][proto]["rms_rad"]
@@ -65,13 +88,20 @@ def main(argv: list[str] | None = None) -> int:
              "| change vs published | verdict (effects kept) | close-loop time |",
              "| --- | ---: | --- | ---: | ---: | ---: | ---: | --- | ---: |"]
     for r in rows:
-        eff = ", ".join(f"{e['name']} {next(v for k, v in e.items() if k != 'name')}" for e in
-                        (r["effect_added"] or r["partial_effects"])) or "-"
+        eff = ", ".join(f"{e['name']}{' ' + e['term'] if 'term' in e else ''} "
+                        f"{next((v for k, v in e.items() if k in ('joint', 'link', 'channel')), '')}".strip()
+                        for e in (r["effect_added"] or r["partial_effects"])) or "-"
         for proto in PROTOCOLS:
             q = r[proto]
             lines.append(f"| {r['set']} | {len(r['held_out'])} | {PROTOCOLS[proto]} | {q['published_rms_rad']:.3e} | "
                          f"{q['base_rms_rad']:.3e} | {q['ours_rms_rad']:.3e} | {-q['reduction_percent']:+.0f} % | "
                          f"{r['verdict']} ({eff}) | {r['seconds']:.0f} s |")
+    lines += ["", "| rig | step | term | held-out RMS before [rad] | after [rad] | F_cr before → after [rad²] | kept |",
+              "| --- | ---: | --- | ---: | ---: | --- | --- |"]
+    for r in rows:
+        for k, st in enumerate(r["steps"], 1):
+            lines.append(f"| {r['set']} | {k} | {st['term']} | {_e(st['heldout_before'])} | {_e(st['heldout_after'])} | "
+                         f"{_e(st['fcr_before'])} → {_e(st['fcr_after'])} | {'yes' if st['kept'] else 'no'} |")
     (out_root / "table.md").write_text("\n".join(lines) + "\n")
     (out_root / "table.json").write_text(json.dumps(rows, indent=2))
     print("\n".join(lines))

@@ -134,7 +134,9 @@ def close_loop(data: "ExperimentSet | str | Path", model: "ChainConfig | str | P
                out: str | Path | None = None, settings: "CloseLoopSettings | None" = None,
                fit_runs: list[str] | None = None, overrides: dict[str, Any] | None = None,
                quiet: bool = True) -> "CloseLoopResult":
-    """Identify, read the residual, add the library effect that explains it, repeat, report.
+    """Identify, read the residual, add the library effect that explains it (or a term of
+    the dictionary found by sparse regression on the weak-form residual, ``ident.discovery``),
+    repeat, report.
 
     Parameters
     ----------
@@ -147,7 +149,8 @@ def close_loop(data: "ExperimentSet | str | Path", model: "ChainConfig | str | P
         and the figures (and ``holdout.json`` when ``fit_runs`` leaves runs out); default:
         nothing written.
     settings : CloseLoopSettings, optional
-        Floor factor, acceptance thresholds, horizon [s], drive timing, validation fraction.
+        Floor factor, acceptance thresholds, horizon [s], drive timing, validation fraction,
+        ``discover`` (default True) and ``discovery`` (``DiscoverySettings``).
     fit_runs : list of str, optional
         The runs used (default all); the others are predicted in ``holdout.json``.
     overrides : dict, optional
