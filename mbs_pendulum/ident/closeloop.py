@@ -222,7 +222,11 @@ def discovery_round(current: IdentificationResult, prior: dict[str, float], runs
     are screened from their regression coefficients (in parallel) and the best is re-fitted
     from five starts as a library term is. Returns (candidate, fit, discovery result); the
     candidate is None when nothing was proposed."""
-    found = discover(current.structure, current.values, eq_runs, exclude, settings.discovery)
+    try:
+        found = discover(current.structure, current.values, eq_runs, exclude, settings.discovery)
+    except ValueError as exc:  # e.g. no run long enough for one window of the weak form
+        say(f"  discovery skipped: {exc}")
+        return None, None, DiscoveryResult([], 0, 0.0, [f"skipped: {exc}"])
     props = found.proposals
     say("  discovery: " + (", ".join(f"{c.expression()} (inclusion {c.inclusion:.2f}, {100 * c.explained:.0f} %)"
                                      for c in props) or "no term of the dictionary is proposed"))
