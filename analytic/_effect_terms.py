@@ -372,6 +372,458 @@ def effect_forces(t, x, out, p, work, n, oX):
         out[2 * n] = (me - x[2 * n]) / p[s0]
 
 
+@nb.njit(cache=True, error_model="numpy")
+def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
+    """Add the joint and link terms' derivatives to d r/d psi (Rp), d r/d psi_dot (Rw) and
+    d r/d t (rt) (n x n, n x n, n), r the generalized force of analytic.dynamics."""
+    oE = 1 + n * n + 2 * n
+    o0 = oX + 20 + 0 * n
+    o1 = oX + 20 + 1 * n
+    o5 = oX + 20 + 5 * n
+    o7 = oX + 20 + 7 * n
+    o8 = oX + 20 + 8 * n
+    o9 = oX + 20 + 9 * n
+    o10 = oX + 20 + 10 * n
+    o11 = oX + 20 + 11 * n
+    o12 = oX + 20 + 12 * n
+    o13 = oX + 20 + 13 * n
+    o14 = oX + 20 + 14 * n
+    o15 = oX + 20 + 15 * n
+    o16 = oX + 20 + 16 * n
+    o17 = oX + 20 + 17 * n
+    o18 = oX + 20 + 18 * n
+    o19 = oX + 20 + 19 * n
+    o20 = oX + 20 + 20 * n
+    o21 = oX + 20 + 21 * n
+    o22 = oX + 20 + 22 * n
+    if p[oX + 1] != 0.0:  # stribeck
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o0 + j] != 0.0:
+                dphi = 0.0
+                dw = (((((np.exp((-((w / p[o1 + j]) * (w / p[o1 + j])))) * (-(((1.0 / p[o1 + j]) * (w / p[o1 + j])) + ((w / p[o1 + j]) * (1.0 / p[o1 + j]))))) * p[o0 + j]) * 0.6366197723675814) * np.arctan((w * eps))) + (((np.exp((-((w / p[o1 + j]) * (w / p[o1 + j])))) * p[o0 + j]) * 0.6366197723675814) * ((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps))))
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 3] != 0.0:  # joint_stiffness
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o5 + j] != 0.0:
+                dphi = (1.0 * p[o5 + j])
+                dw = 0.0
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 4] != 0.0:  # asymmetric_friction
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o7 + j] != 0.0:
+                dphi = 0.0
+                dw = ((np.sign((np.arctan((w * eps)) * 0.6366197723675814)) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o7 + j])
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 5] != 0.0:  # air_drag
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o8 + j] != 0.0:
+                dphi = 0.0
+                dw = 0.0
+                dpsi = 0.0
+                dpd = ((((np.sign(psi_dot) * 1.0) * (-p[o8 + j])) * psi_dot) + ((abs(psi_dot) * (-p[o8 + j])) * 1.0))
+                dt = 0.0
+                Rp[j, j] += dphi + dpsi
+                Rw[j, j] += dw + dpd
+                rt[j] += dt
+                if j > 0:
+                    Rp[j, j - 1] -= dphi
+                    Rw[j, j - 1] -= dw
+    if p[oX + 6] != 0.0:  # discovered_const
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o9 + j] != 0.0:
+                dphi = 0.0
+                dw = 0.0
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] += dphi + dpsi
+                Rw[j, j] += dw + dpd
+                rt[j] += dt
+                if j > 0:
+                    Rp[j, j - 1] -= dphi
+                    Rw[j, j - 1] -= dw
+    if p[oX + 7] != 0.0:  # discovered_cos2phi_sgn
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o10 + j] != 0.0:
+                dphi = ((((-np.sin((phi * 2.0))) * 2.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o10 + j])
+                dw = ((np.cos((phi * 2.0)) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o10 + j])
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 8] != 0.0:  # discovered_cos_phi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o11 + j] != 0.0:
+                dphi = (((-np.sin(phi)) * 1.0) * p[o11 + j])
+                dw = 0.0
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 9] != 0.0:  # discovered_cos_phi_sgn
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o12 + j] != 0.0:
+                dphi = ((((-np.sin(phi)) * 1.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o12 + j])
+                dw = ((np.cos(phi) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o12 + j])
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 10] != 0.0:  # discovered_cos_psi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o13 + j] != 0.0:
+                dphi = 0.0
+                dw = 0.0
+                dpsi = (((-np.sin(psi)) * 1.0) * p[o13 + j])
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] += dphi + dpsi
+                Rw[j, j] += dw + dpd
+                rt[j] += dt
+                if j > 0:
+                    Rp[j, j - 1] -= dphi
+                    Rw[j, j - 1] -= dw
+    if p[oX + 11] != 0.0:  # discovered_drift
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o14 + j] != 0.0:
+                dphi = 0.0
+                dw = 0.0
+                dpsi = 0.0
+                dpd = 0.0
+                dt = (0.01 * p[o14 + j])
+                Rp[j, j] += dphi + dpsi
+                Rw[j, j] += dw + dpd
+                rt[j] += dt
+                if j > 0:
+                    Rp[j, j - 1] -= dphi
+                    Rw[j, j - 1] -= dw
+    if p[oX + 12] != 0.0:  # discovered_psi_dot
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o15 + j] != 0.0:
+                dphi = 0.0
+                dw = 0.0
+                dpsi = 0.0
+                dpd = (1.0 * p[o15 + j])
+                dt = 0.0
+                Rp[j, j] += dphi + dpsi
+                Rw[j, j] += dw + dpd
+                rt[j] += dt
+                if j > 0:
+                    Rp[j, j - 1] -= dphi
+                    Rw[j, j - 1] -= dw
+    if p[oX + 13] != 0.0:  # discovered_sin2phi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o16 + j] != 0.0:
+                dphi = ((np.cos((phi * 2.0)) * 2.0) * p[o16 + j])
+                dw = 0.0
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 14] != 0.0:  # discovered_sin2phi_sgn
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o17 + j] != 0.0:
+                dphi = (((np.cos((phi * 2.0)) * 2.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o17 + j])
+                dw = ((np.sin((phi * 2.0)) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o17 + j])
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 15] != 0.0:  # discovered_sin2psi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o18 + j] != 0.0:
+                dphi = 0.0
+                dw = 0.0
+                dpsi = ((np.cos((psi * 2.0)) * 2.0) * p[o18 + j])
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] += dphi + dpsi
+                Rw[j, j] += dw + dpd
+                rt[j] += dt
+                if j > 0:
+                    Rp[j, j - 1] -= dphi
+                    Rw[j, j - 1] -= dw
+    if p[oX + 16] != 0.0:  # discovered_sin_phi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o19 + j] != 0.0:
+                dphi = ((np.cos(phi) * 1.0) * p[o19 + j])
+                dw = 0.0
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 17] != 0.0:  # discovered_sin_phi_sgn
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o20 + j] != 0.0:
+                dphi = (((np.cos(phi) * 1.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o20 + j])
+                dw = ((np.sin(phi) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o20 + j])
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 18] != 0.0:  # discovered_w3
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o21 + j] != 0.0:
+                dphi = 0.0
+                dw = (((((1.0 * w) + (w * 1.0)) * w) + ((w * w) * 1.0)) * p[o21 + j])
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+    if p[oX + 19] != 0.0:  # discovered_w_abs_w
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o22 + j] != 0.0:
+                dphi = 0.0
+                dw = ((((np.sign(w) * 1.0) * w) + (abs(w) * 1.0)) * p[o22 + j])
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi
+                Rw[j, j] -= dw + dpd
+                rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi
+                    Rw[j, j - 1] += dw
+                if j > 0:
+                    Rp[j - 1, j] += dphi + dpsi
+                    Rw[j - 1, j] += dw + dpd
+                    rt[j - 1] += dt
+                    if j > 0:
+                        Rp[j - 1, j - 1] -= dphi
+                        Rw[j - 1, j - 1] -= dw
+
+
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def bearing_on(p, n, oX):
     """Whether a bearing term (it reads the reaction force) is on."""

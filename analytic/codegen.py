@@ -117,6 +117,44 @@ _NB = '@nb.njit(cache=True, error_model="numpy", inline="always")'
 _NB_CALL = '@nb.njit(cache=True, error_model="numpy")'
 
 
+def _jacobian_lines(at: Callable[[str, int | str], str], flags: list[str]) -> list[str]:
+    """``effect_jacobian``: the joint and link terms' derivatives added to d r / d psi (Rp),
+    d r / d psi_dot (Rw) and d r / d t (rt). With phi_j = psi_j - psi_{j-1}, w_j likewise, a
+    term's derivative by psi_j is d/dphi + d/dpsi and by psi_{j-1} is -d/dphi; a joint term
+    enters r_j with -1 and r_{j-1} with +1 (D^T), a link term r_j with +1."""
+    from mbs_pendulum.effects.kernel_source import term_jacobians
+    from mbs_pendulum.effects.terms import Source, State
+
+    S = Source
+    state = State(phi=S("phi"), w=S("w"), psi=S("psi"), psi_dot=S("psi_dot"), eps=S("eps"), t=S("t"))
+    jac = term_jacobians(_registry(), state, lambda name: at(name, "j"))
+    L = ["", "", _NB_CALL, "def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):",
+         '    """Add the joint and link terms\' derivatives to d r/d psi (Rp), d r/d psi_dot (Rw) and',
+         '    d r/d t (rt) (n x n, n x n, n), r the generalized force of analytic.dynamics."""',
+         "    oE = 1 + n * n + 2 * n", "#OFFSETS"]
+    for tj in jac:
+        d = tj.derivatives
+        L += [f"    if p[oX + {1 + flags.index(tj.effect)}] != 0.0:  # {tj.effect}",
+              "        for j in range(n):",
+              "            psi = x[j]", "            psi_dot = x[n + j]",
+              "            phi = psi - (x[j - 1] if j > 0 else 0.0)",
+              "            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)", "            eps = p[oE + j]",
+              f"            if {tj.guard}:",
+              f"                dphi = {d['phi']}", f"                dw = {d['w']}", f"                dpsi = {d['psi']}",
+              f"                dpd = {d['psi_dot']}", f"                dt = {d['t']}"]
+        sign = "-" if tj.kind == "joint" else "+"
+        rows = ["j"] + (["j - 1"] if tj.kind == "joint" else [])
+        for row in rows:
+            sg = sign if row == "j" else ("+" if sign == "-" else "-")
+            ind = "                " + ("" if row == "j" else "    ")
+            if row != "j":
+                L.append("                if j > 0:")
+            L += [f"{ind}Rp[{row}, j] {sg}= dphi + dpsi", f"{ind}Rw[{row}, j] {sg}= dw + dpd", f"{ind}rt[{row}] {sg}= dt"]
+            L += [f"{ind}if j > 0:", f"{ind}    Rp[{row}, j - 1] {'+' if sg == '-' else '-'}= dphi",
+                  f"{ind}    Rw[{row}, j - 1] {'+' if sg == '-' else '-'}= dw"]
+    return L
+
+
 def effect_module_source() -> str:
     """Source of analytic/_effect_terms.py: the layout of the effects' block of p and the
     loop form of the effect terms (any n)."""
@@ -168,6 +206,7 @@ def effect_module_source() -> str:
         L += [f"    if {lag} > 0.0:", "        me = p[oF]", "        if p[oF + 1] != 0.0:",
               "            me += p[oF + 1] * np.sin(p[oF + 2] * t + p[oF + 3])"]
         L += ["    " + x for x in _lag_lines(lag, "2 * n", "work[wr]")[1:]]
+    L += _jacobian_lines(at, flags)
     bearing = _terms(at, "j", "phi", "w", "x[j]", "x[n + j]", "p[oE + j]", load="load")
     on = " or ".join(f"p[oX + {1 + flags.index(ts.effect)}] != 0.0" for ts in bearing) or "False"
     L += ["", "", _NB, "def bearing_on(p, n, oX):", '    """Whether a bearing term (it reads the reaction force) is on."""',

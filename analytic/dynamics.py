@@ -38,8 +38,10 @@ e'' = psi_ddot (cos psi, sin psi) - psi_dot^2 e:
 
 It depends on psi_ddot, which depends on the friction: one fixed-point step is taken
 (accelerations without the load term, then with it); the neglected part is O(mu^2).
-With effects on, the loop kernel is used and ``chain_jacobian`` is replaced by central
-differences (``ChainModel.jacobian``).
+With effects on, ``chain_jacobian`` adds the joint and link terms' derivatives
+(``_effect_terms.effect_jacobian``, generated from each effect's ``torque`` by forward-mode
+differentiation); with a bearing term or a drive lag it is replaced by central differences
+(``smooth_effects``, ``ChainModel.jacobian``).
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ import numba as nb
 import numpy as np
 
 from ._effect_terms import (DRIVE_LAG_FIELD, FLAG_EFFECTS, INDEX_FIELDS, SCALAR_FIELDS, bearing_on, bearing_torques,
-                            effect_forces)
+                            effect_forces, effect_jacobian)
 from .chain import Array, LumpedChain
 from .forcing import Forcing, NoForcing
 from .resistance import JointResistance
@@ -328,6 +330,10 @@ def chain_jacobian(t, x, p):
     nn = n * n
     work = np.empty(3 * nn + 4 * n)
     _generalised_force(t, x, p, work)
+    oX = 1 + nn + 4 * n + 4
+    effects = p[oX] != 0.0
+    if effects:  # the joint and link terms (no bearing term or drive lag: see ``smooth_effects``)
+        effect_forces(t, x, np.empty(2 * n + 1), p, work, n, oX)
     C = work[nn:2 * nn].copy().reshape((n, n))
     S = work[2 * nn:3 * nn].copy().reshape((n, n))
     slope = work[3 * nn + n:3 * nn + 2 * n].copy()
@@ -351,6 +357,9 @@ def chain_jacobian(t, x, p):
             Rw[j - 1, j - 1] -= slope[j]
             Rw[j - 1, j] += slope[j]
             Rw[j, j - 1] += slope[j]
+    rt = np.zeros(n)
+    if effects:
+        effect_jacobian(t, x, p, Rp, Rw, rt, n, oX)
     Jf = np.zeros((2 * n, 2 * n))
     col = np.empty(n)
     for i in range(n):
@@ -363,12 +372,31 @@ def chain_jacobian(t, x, p):
         _chol_solve_inplace(work, 0, n, col, 0)
         Jf[n:, n + k] = col
     oF = 1 + nn + 4 * n
-    col[:] = 0.0
-    col[0] = p[oF + 1] * p[oF + 2] * np.cos(p[oF + 2] * t + p[oF + 3])
+    col[:] = rt
+    col[0] += p[oF + 1] * p[oF + 2] * np.cos(p[oF + 2] * t + p[oF + 3])
     _chol_solve_inplace(work, 0, n, col, 0)
     dt = np.zeros(2 * n)
     dt[n:] = col
     return Jf, dt
+
+
+#: index of the drive lag's time constant among the scalar fields (-1: no drive lag)
+_LAG_SCALAR = [f[0] for f in SCALAR_FIELDS].index(DRIVE_LAG_FIELD) if DRIVE_LAG_FIELD else -1
+
+
+@nb.njit(cache=True, error_model="numpy")
+def smooth_effects(p):
+    """Whether ``chain_jacobian`` is exact for p: no effect on, or only joint and link terms
+    (a bearing term reads the accelerations and a drive lag adds a state: differenced)."""
+    n = int(p[0])
+    oX = 1 + n * n + 4 * n + 4
+    if p[oX] == 0.0:
+        return True
+    if bearing_on(p, n, oX):
+        return False
+    if _LAG_SCALAR >= 0 and p[oX + 1 + len(FLAG_EFFECTS) + len(INDEX_FIELDS) * n + _LAG_SCALAR] > 0.0:
+        return False
+    return True
 
 
 @dataclass
@@ -414,10 +442,12 @@ class ChainModel:
         return chain_rhs(t, np.asarray(x, float), self.packed(self.forcing.segment_value(t, t)))
 
     def jacobian(self, t: float, x: Array) -> Array:
-        """d f / d x at time t (away from switching instants); central differences with effects on."""
+        """d f / d x at time t (away from switching instants): closed form (``chain_jacobian``,
+        the effects' terms differentiated by ``analytic.codegen``), central differences with a
+        bearing term or a drive lag on."""
         p = self.packed(self.forcing.segment_value(t, t))
         x = np.asarray(x, float)
-        if not self.effects.active:
+        if smooth_effects(p):
             return chain_jacobian(t, x, p)[0]
         h = 1e-6 * np.maximum(1.0, np.abs(x))
         cols = [(chain_rhs(t, x + hk * e, p) - chain_rhs(t, x - hk * e, p)) / (2 * hk)

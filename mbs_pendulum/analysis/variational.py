@@ -14,9 +14,10 @@ field is the constrained one of ``analytic.events`` (eq. (1)-(2) there),
 whose Jacobian is taken by central differences of the compiled f_c (steps 1e-6 relative;
 truncation ~1e-12, round-off ~1e-10: the reaction term has no closed-form derivative
 here, and differencing f_c as a whole costs half of differencing the reaction alone).
-The same differencing serves a model with optional effects on (Stribeck, load-dependent
-friction, joint stiffness, air drag: the closed-form ``chain_jacobian`` is of the base
-model only); the motor lag's extra state is not covered.
+Without an active contact the closed-form ``chain_jacobian`` is used, the effects' joint
+and link terms included (their derivatives generated from each effect's ``torque``); the
+differencing also serves a model with a bearing term (load-dependent friction, which
+reads the accelerations); the motor lag's extra state is not covered.
 On the constraint's tangent space the Baumgarte terms of lambda have zero derivative, so
 they do not bias the tangent dynamics; the normal directions are removed at the onset of
 the contact by the saltation matrix (``saltation``).
@@ -43,7 +44,7 @@ import math
 import numba as nb
 import numpy as np
 
-from analytic.dynamics import ChainModel, base_size, chain_jacobian
+from analytic.dynamics import ChainModel, base_size, chain_jacobian, smooth_effects
 from analytic.constrained import constrained_rhs
 
 #: relative central-difference step of the constrained field's Jacobian
@@ -87,8 +88,7 @@ def _aug_deriv(t, x, Phi, p, work, dx, dPhi, n2, d, G, act, beta):
     A = [[J, f_t], [0, 0]]; returns tr J."""
     lam = np.zeros(max(act.size, 1))
     constrained_rhs(t, x, dx, p, work, G, act, beta, lam)
-    nn = int(p[0])
-    if act.size > 0 or p[1 + nn * nn + 4 * nn + 4] != 0.0:  # sliding, or optional effects on
+    if act.size > 0 or not smooth_effects(p):  # sliding, or a bearing term / drive lag on
         J = np.empty((n2, n2))
         ft = np.empty(n2)
         _differenced_jacobian(t, x, p, work, G, act, beta, J, ft)

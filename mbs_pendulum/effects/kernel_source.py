@@ -23,7 +23,10 @@ from dataclasses import dataclass
 from typing import Callable
 
 from .base import Effect
-from .terms import SOURCE_OPS, Coefficients, Source, State
+from .terms import SOURCE_OPS, Coefficients, Dual, Source, State, dual_ops
+
+#: the local state's variables a term's derivatives are taken by
+VARIABLES = ("phi", "w", "psi", "psi_dot", "t")
 
 KINDS = ("joint", "link", "bearing", "drive_lag")
 
@@ -100,4 +103,34 @@ def term_sources(registry: dict[str, Effect], state: State, field_at: Callable[[
         expr = e.torque(state, c, SOURCE_OPS)
         amps = [f"{field_at(k.kernel_field)} != 0.0" for k in coef if k.amplitude]
         out.append(TermSource(e.name, e.kernel_term, " or ".join(amps) or "True", Source.of(expr).text))
+    return out
+
+
+@dataclass(frozen=True)
+class TermJacobian:
+    """One effect's term at one index: switched on by ``guard``, its partial derivatives by
+    ``VARIABLES`` as kernel source ("0.0" where it does not depend on one)."""
+
+    effect: str
+    kind: str
+    guard: str
+    derivatives: dict[str, str]
+
+
+def term_jacobians(registry: dict[str, Effect], state: State, field_at: Callable[[str], str],
+                   kinds: tuple[str, ...] = ("joint", "link")) -> list[TermJacobian]:
+    """The partial derivatives of the terms of the given kinds at one index, traced with
+    forward-mode ``Dual`` numbers over ``Source`` values."""
+    ops = dual_ops(SOURCE_OPS)
+    dual_state = State(**{v: Dual(getattr(state, v), {v: 1.0}) for v in VARIABLES}, eps=state.eps, load=state.load)
+    out = []
+    for e in kernel_effects(registry):
+        if e.kernel_term not in kinds:
+            continue
+        coef = e.kernel_coefficients()
+        c = Coefficients({k.sym: Source(field_at(k.kernel_field)) for k in coef})
+        d = Dual.of(e.torque(dual_state, c, ops))
+        amps = [f"{field_at(k.kernel_field)} != 0.0" for k in coef if k.amplitude]
+        derivs = {v: Source.of(d.grad[v]).text if v in d.grad else "0.0" for v in VARIABLES}
+        out.append(TermJacobian(e.name, e.kernel_term, " or ".join(amps) or "True", derivs))
     return out

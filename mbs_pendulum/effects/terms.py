@@ -71,6 +71,8 @@ class Source:
         return Source(repr(float(v)))
 
     def _bin(self, op: str, other: Any, reverse: bool = False) -> "Source":
+        if isinstance(other, Dual):
+            return NotImplemented  # the Dual's reflected operator takes it
         a, b = (Source.of(other), self) if reverse else (self, Source.of(other))
         return Source(f"({a.text} {op} {b.text})")
 
@@ -125,3 +127,81 @@ def exudyn_ops(esym: Any) -> SimpleNamespace:
     """Elementary functions of ``exudyn.symbolic`` (expression trees evaluated in C++)."""
     return SimpleNamespace(exp=esym.exp, atan=esym.atan, abs=esym.abs, sin=esym.sin, cos=esym.cos,
                            sign=esym.sign, sqrt=esym.sqrt, tanh=esym.tanh)
+
+
+class Dual:
+    """A value with its derivatives by the local state's variables (forward mode): running
+    an effect's ``torque`` on ``Dual`` objects gives the term and its partial derivatives,
+    in whatever the values are (floats, or ``Source`` for the kernels' Jacobian)."""
+
+    __slots__ = ("value", "grad")
+
+    def __init__(self, value: Any, grad: dict[str, Any] | None = None) -> None:
+        self.value = value
+        self.grad = grad or {}
+
+    @staticmethod
+    def of(v: Any) -> "Dual":
+        return v if isinstance(v, Dual) else Dual(v)
+
+    def _combine(self, other: Any, fv, fa, fb) -> "Dual":
+        o = Dual.of(other)
+        keys = set(self.grad) | set(o.grad)
+        grad = {}
+        for k in keys:
+            ga, gb = self.grad.get(k), o.grad.get(k)
+            terms = [t for t in ((fa(ga) if ga is not None else None), (fb(gb) if gb is not None else None))
+                     if t is not None]
+            grad[k] = terms[0] if len(terms) == 1 else terms[0] + terms[1]
+        return Dual(fv(self.value, o.value), grad)
+
+    def __add__(self, o: Any) -> "Dual":
+        return self._combine(o, lambda a, b: a + b, lambda g: g, lambda g: g)
+
+    __radd__ = __add__
+
+    def __sub__(self, o: Any) -> "Dual":
+        return self._combine(o, lambda a, b: a - b, lambda g: g, lambda g: -g)
+
+    def __rsub__(self, o: Any) -> "Dual":
+        return Dual.of(o) - self
+
+    def __mul__(self, o: Any) -> "Dual":
+        ob = Dual.of(o)
+        return self._combine(ob, lambda a, b: a * b, lambda g: g * ob.value, lambda g: self.value * g)
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, o: Any) -> "Dual":
+        ob = Dual.of(o)
+        return self._combine(ob, lambda a, b: a / b, lambda g: g / ob.value,
+                             lambda g: -(self.value * g) / (ob.value * ob.value))
+
+    def __rtruediv__(self, o: Any) -> "Dual":
+        return Dual.of(o) / self
+
+    def __neg__(self) -> "Dual":
+        return Dual(-self.value, {k: -g for k, g in self.grad.items()})
+
+
+def dual_ops(ops: Any) -> SimpleNamespace:
+    """Elementary functions on ``Dual`` values, their derivatives written with ``ops``."""
+
+    def unary(f, df):
+        def g(a: Any) -> Any:
+            a = Dual.of(a)
+            d = df(a.value)
+            return Dual(f(a.value), {k: d * v for k, v in a.grad.items()})
+        return g
+
+    def dsqrt(v: Any) -> Any:
+        return 0.5 / ops.sqrt(v)
+
+    def dtanh(v: Any) -> Any:
+        th = ops.tanh(v)
+        return 1.0 - th * th
+
+    return SimpleNamespace(exp=unary(ops.exp, ops.exp), atan=unary(ops.atan, lambda v: 1.0 / (1.0 + v * v)),
+                           abs=unary(ops.abs, ops.sign), sin=unary(ops.sin, ops.cos),
+                           cos=unary(ops.cos, lambda v: -ops.sin(v)), sign=unary(ops.sign, lambda v: 0.0 * v),
+                           sqrt=unary(ops.sqrt, dsqrt), tanh=unary(ops.tanh, dtanh))

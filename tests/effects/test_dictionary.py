@@ -66,3 +66,33 @@ def test_equation_error_columns_are_the_documented_shapes() -> None:
             else:
                 want[:, j - 1] -= shape[:, j - 1]
             np.testing.assert_allclose(col, want, atol=1e-12)
+
+
+def test_closed_form_jacobian_with_every_joint_and_link_term() -> None:
+    """chain_jacobian with Stribeck, stiffness, air drag, asymmetric friction and all 14 x 3
+    dictionary terms on (their derivatives generated from each effect's torque) against
+    central differences of the kernels: measured 8.5e-10 (d/dx) and 2.1e-10 (d/dt) relative,
+    the differences' own truncation error."""
+    from analytic import SineForcing
+    from analytic.dynamics import chain_jacobian, chain_rhs, smooth_effects
+
+    base = c1_model(0.35)
+    rng = np.random.default_rng(0)
+    fields = {"stribeck_torque_nm": [0.05, 0.02, 0.0], "stribeck_velocity_rad_s": [0.1, 0.2, 0.3],
+              "joint_stiffness_nm_per_rad": [0.0, 0.05, 0.02], "joint_rest_angle_rad": [0.1, -0.2, 0.0],
+              "air_drag_nms2": [1e-3, 0.0, 2e-3], "asymmetric_friction_nm": [0.01, -0.005, 0.0]}
+    fields.update({f"discovered_{f.key}_nm": rng.uniform(-0.01, 0.01, 3) for f in FEATURES})
+    model = ChainModel(base.lumped, base.resistance, SineForcing(1.0, 2.0, 0.3), Effects(3, **fields))
+    p = model.packed(0.0)
+    assert smooth_effects(p)
+    for _ in range(10):
+        x, t = rng.uniform(-2, 2, 6), float(rng.uniform(0, 5))
+        J, Jt = chain_jacobian(t, x, p)
+        h = 1e-6 * np.maximum(1.0, np.abs(x))
+        fd = np.column_stack([(chain_rhs(t, x + hk * e, p) - chain_rhs(t, x - hk * e, p)) / (2 * hk)
+                              for hk, e in zip(h, np.eye(6))])
+        assert np.abs(J - fd).max() <= 1e-8 * np.abs(fd).max()
+        fdt = (chain_rhs(t + 1e-5, x, p) - chain_rhs(t - 1e-5, x, p)) / 2e-5
+        assert np.abs(Jt - fdt).max() <= 1e-8 * np.abs(fdt).max()
+    lagged = ChainModel(base.lumped, base.resistance, base.forcing, Effects(3, motor_lag_s=0.02))
+    assert not smooth_effects(lagged.packed(0.0))  # a drive lag adds a state: differenced
