@@ -20,7 +20,7 @@ them, so the kernels import nothing from here at run time. This module decides
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 from .base import Effect
 from .terms import SOURCE_OPS, Coefficients, Dual, Source, State, dual_ops
@@ -86,6 +86,20 @@ def kernel_layout(registry: dict[str, Effect]) -> tuple[list[KernelField], list[
     return per_index, scalar
 
 
+def _traced(registry: dict[str, Effect], state: State, field_at: Callable[[str], str], kinds: tuple[str, ...],
+            ops: Any) -> list[tuple[Effect, str, Any]]:
+    """(effect, guard, torque traced with ``ops``) of every term of the given kinds."""
+    out = []
+    for e in kernel_effects(registry):
+        if e.kernel_term not in kinds:
+            continue
+        coef = e.kernel_coefficients()
+        c = Coefficients({k.sym: Source(field_at(k.kernel_field)) for k in coef})
+        amps = [f"{field_at(k.kernel_field)} != 0.0" for k in coef if k.amplitude]
+        out.append((e, " or ".join(amps) or "True", e.torque(state, c, ops)))
+    return out
+
+
 def term_sources(registry: dict[str, Effect], state: State, field_at: Callable[[str], str],
                  kinds: tuple[str, ...] = ("joint", "link")) -> list[TermSource]:
     """The terms of the given kinds at one index, as kernel source (a bearing term reads
@@ -94,16 +108,8 @@ def term_sources(registry: dict[str, Effect], state: State, field_at: Callable[[
     ``state`` holds the kernel's names of the local state (``Source`` objects);
     ``field_at(name)`` is the kernel's expression of a per-index field at that index.
     """
-    out = []
-    for e in kernel_effects(registry):
-        if e.kernel_term not in kinds:
-            continue
-        coef = e.kernel_coefficients()
-        c = Coefficients({k.sym: Source(field_at(k.kernel_field)) for k in coef})
-        expr = e.torque(state, c, SOURCE_OPS)
-        amps = [f"{field_at(k.kernel_field)} != 0.0" for k in coef if k.amplitude]
-        out.append(TermSource(e.name, e.kernel_term, " or ".join(amps) or "True", Source.of(expr).text))
-    return out
+    return [TermSource(e.name, e.kernel_term, guard, Source.of(expr).text)
+            for e, guard, expr in _traced(registry, state, field_at, kinds, SOURCE_OPS)]
 
 
 @dataclass(frozen=True)
@@ -121,16 +127,10 @@ def term_jacobians(registry: dict[str, Effect], state: State, field_at: Callable
                    kinds: tuple[str, ...] = ("joint", "link")) -> list[TermJacobian]:
     """The partial derivatives of the terms of the given kinds at one index, traced with
     forward-mode ``Dual`` numbers over ``Source`` values."""
-    ops = dual_ops(SOURCE_OPS)
     dual_state = State(**{v: Dual(getattr(state, v), {v: 1.0}) for v in VARIABLES}, eps=state.eps, load=state.load)
     out = []
-    for e in kernel_effects(registry):
-        if e.kernel_term not in kinds:
-            continue
-        coef = e.kernel_coefficients()
-        c = Coefficients({k.sym: Source(field_at(k.kernel_field)) for k in coef})
-        d = Dual.of(e.torque(dual_state, c, ops))
-        amps = [f"{field_at(k.kernel_field)} != 0.0" for k in coef if k.amplitude]
+    for e, guard, expr in _traced(registry, dual_state, field_at, kinds, dual_ops(SOURCE_OPS)):
+        d = Dual.of(expr)
         derivs = {v: Source.of(d.grad[v]).text if v in d.grad else "0.0" for v in VARIABLES}
-        out.append(TermJacobian(e.name, e.kernel_term, " or ".join(amps) or "True", derivs))
+        out.append(TermJacobian(e.name, e.kernel_term, guard, derivs))
     return out
