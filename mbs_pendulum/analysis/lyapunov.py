@@ -19,8 +19,9 @@ alone, but its time average is, since log det M(psi) stays bounded). A plastic i
 one time shift), the onset of permanent contact two (the orbit lands on g = 0, g_dot = 0):
 those exponents are -inf, as in Fig. 3 of the seed paper.
 
-Optional effects (Stribeck, load friction, stiffness, air drag) are covered through a
-differenced Jacobian (``variational``); the motor lag is not.
+Optional effects are covered: their joint and link terms (Stribeck, stiffness, air drag,
+asymmetric friction, the dictionary's terms) through the closed-form Jacobian, a bearing
+term (load friction) through a differenced one (``variational``); the motor lag is not.
 """
 
 from __future__ import annotations
