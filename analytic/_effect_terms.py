@@ -409,19 +409,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 3] != 0.0:  # joint_stiffness
         for j in range(n):
             psi = x[j]
@@ -435,19 +427,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 4] != 0.0:  # asymmetric_friction
         for j in range(n):
             psi = x[j]
@@ -461,19 +445,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 5] != 0.0:  # air_drag
         for j in range(n):
             psi = x[j]
@@ -487,12 +463,9 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = ((((np.sign(psi_dot) * 1.0) * (-p[o8 + j])) * psi_dot) + ((abs(psi_dot) * (-p[o8 + j])) * 1.0))
                 dt = 0.0
-                Rp[j, j] += dphi + dpsi
-                Rw[j, j] += dw + dpd
-                rt[j] += dt
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
-                    Rp[j, j - 1] -= dphi
-                    Rw[j, j - 1] -= dw
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
     if p[oX + 6] != 0.0:  # discovered_const
         for j in range(n):
             psi = x[j]
@@ -506,12 +479,9 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] += dphi + dpsi
-                Rw[j, j] += dw + dpd
-                rt[j] += dt
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
-                    Rp[j, j - 1] -= dphi
-                    Rw[j, j - 1] -= dw
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
     if p[oX + 7] != 0.0:  # discovered_cos2phi_sgn
         for j in range(n):
             psi = x[j]
@@ -525,19 +495,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 8] != 0.0:  # discovered_cos_phi
         for j in range(n):
             psi = x[j]
@@ -551,19 +513,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 9] != 0.0:  # discovered_cos_phi_sgn
         for j in range(n):
             psi = x[j]
@@ -577,19 +531,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 10] != 0.0:  # discovered_cos_psi
         for j in range(n):
             psi = x[j]
@@ -603,12 +549,9 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = (((-np.sin(psi)) * 1.0) * p[o13 + j])
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] += dphi + dpsi
-                Rw[j, j] += dw + dpd
-                rt[j] += dt
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
-                    Rp[j, j - 1] -= dphi
-                    Rw[j, j - 1] -= dw
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
     if p[oX + 11] != 0.0:  # discovered_drift
         for j in range(n):
             psi = x[j]
@@ -622,12 +565,9 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = (0.01 * p[o14 + j])
-                Rp[j, j] += dphi + dpsi
-                Rw[j, j] += dw + dpd
-                rt[j] += dt
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
-                    Rp[j, j - 1] -= dphi
-                    Rw[j, j - 1] -= dw
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
     if p[oX + 12] != 0.0:  # discovered_psi_dot
         for j in range(n):
             psi = x[j]
@@ -641,12 +581,9 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = (1.0 * p[o15 + j])
                 dt = 0.0
-                Rp[j, j] += dphi + dpsi
-                Rw[j, j] += dw + dpd
-                rt[j] += dt
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
-                    Rp[j, j - 1] -= dphi
-                    Rw[j, j - 1] -= dw
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
     if p[oX + 13] != 0.0:  # discovered_sin2phi
         for j in range(n):
             psi = x[j]
@@ -660,19 +597,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 14] != 0.0:  # discovered_sin2phi_sgn
         for j in range(n):
             psi = x[j]
@@ -686,19 +615,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 15] != 0.0:  # discovered_sin2psi
         for j in range(n):
             psi = x[j]
@@ -712,12 +633,9 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = ((np.cos((psi * 2.0)) * 2.0) * p[o18 + j])
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] += dphi + dpsi
-                Rw[j, j] += dw + dpd
-                rt[j] += dt
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
-                    Rp[j, j - 1] -= dphi
-                    Rw[j, j - 1] -= dw
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
     if p[oX + 16] != 0.0:  # discovered_sin_phi
         for j in range(n):
             psi = x[j]
@@ -731,19 +649,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 17] != 0.0:  # discovered_sin_phi_sgn
         for j in range(n):
             psi = x[j]
@@ -757,19 +667,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 18] != 0.0:  # discovered_w3
         for j in range(n):
             psi = x[j]
@@ -783,19 +685,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
     if p[oX + 19] != 0.0:  # discovered_w_abs_w
         for j in range(n):
             psi = x[j]
@@ -809,19 +703,11 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi
-                Rw[j, j] -= dw + dpd
-                rt[j] -= dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi
-                    Rw[j, j - 1] += dw
-                if j > 0:
-                    Rp[j - 1, j] += dphi + dpsi
-                    Rw[j - 1, j] += dw + dpd
-                    rt[j - 1] += dt
-                    if j > 0:
-                        Rp[j - 1, j - 1] -= dphi
-                        Rw[j - 1, j - 1] -= dw
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")

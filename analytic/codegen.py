@@ -37,29 +37,21 @@ def _registry():  # the generator reads the effect library; the generated kernel
     return REGISTRY
 
 
-def _fields(n: int | None) -> tuple[Callable[[str, int | str], str], dict[str, str], str | None]:
-    """Kernel expressions of the effect fields: ``at(name, j)`` for a per-index field at
-    index j, scalar name -> expression, and the drive-lag field (None: no lag effect).
-    n None: the loop form (offsets o<k>, s<m> as local names), else numbers for n links."""
-    from mbs_pendulum.effects.kernel_source import flag_effects, kernel_layout
+def _fields() -> tuple[Callable[[str, int | str], str], str | None]:
+    """The loop form's expressions of the effect fields: ``at(name, j)`` for a per-index
+    field at index j (offsets o<k> as local names), and the drive lag's time constant (None:
+    no lag effect, else the scalar s<m>)."""
+    from mbs_pendulum.effects.kernel_source import kernel_layout
 
     per, scalar = kernel_layout(_registry())
-    E = len(flag_effects(_registry()))
     k_of = {f.name: k for k, f in enumerate(per)}
-    if n is None:
-        def at(name: str, j: int | str) -> str:
-            return f"p[o{k_of[name]} + {j}]"
 
-        sca = {f.name: f"p[s{m}]" for m, f in enumerate(scalar)}
-    else:
-        oX = 1 + n * n + 4 * n + 4
+    def at(name: str, j: int | str) -> str:
+        return f"p[o{k_of[name]} + {j}]"
 
-        def at(name: str, j: int | str) -> str:
-            return f"p[{oX + 1 + E + k_of[name] * n + int(j)}]"
-
-        sca = {f.name: f"p[{oX + 1 + E + len(per) * n + m}]" for m, f in enumerate(scalar)}
+    sca = {f.name: f"p[s{m}]" for m, f in enumerate(scalar)}
     lag = _lag_field()
-    return at, sca, (sca[lag] if lag in sca else at(lag, 0)) if lag else None
+    return at, (sca[lag] if lag in sca else at(lag, 0)) if lag else None
 
 
 def _lag_field() -> str | None:
@@ -84,37 +76,22 @@ def _terms(at: Callable[[str, int | str], str], j: int | str, phi: str, w: str, 
     return term_sources(_registry(), state, lambda name: at(name, j), kinds)
 
 
-def _lag_lines(lag: str | None, state: str, r0: str) -> list[str]:
-    """The drive lag: the drive applies the state tau_m = x[2n], tau_m' = (M_e - tau_m) / T_lag."""
-    if lag is None:
-        return []
-    return [f"if {lag} > 0.0:", f"    {r0} += x[{state}] - me  # the drive applies tau_m, not M_e",
-            f"    out[{state}] = (me - x[{state}]) / {lag}"]
-
-
-def _term_lines(terms: list[Any], acc: str, r: str, r_prev: str | None, prev_guard: str | None = None) -> list[str]:
-    """Add joint terms to M_R (acc, then r -= acc, r_prev += acc) and link terms to r."""
-    joint = [ts for ts in terms if ts.kind == "joint"]
-    lines: list[str] = []
-    if joint:
-        lines.append(f"{acc} = 0.0")
-        for ts in joint:
-            lines += [f"if {ts.guard}:  # {ts.effect}", f"    {acc} += {ts.expression}"]
-        lines.append(f"{r} -= {acc}")
-        if r_prev is not None and prev_guard is not None:
-            lines += [prev_guard, f"    {r_prev} += {acc}"]
-        elif r_prev is not None:
-            lines.append(f"{r_prev} += {acc}")
-    for ts in terms:
-        if ts.kind == "link":
-            lines += [f"if {ts.guard}:  # {ts.effect}", f"    {r} += {ts.expression}"]
-    return lines
-
-
 _NB = '@nb.njit(cache=True, error_model="numpy", inline="always")'
 #: the effect terms are compiled once, not inlined into every kernel and integrator (with the
 #: dictionary's terms, inlining them took the first compilation from ~40 s to ~210 s)
 _NB_CALL = '@nb.njit(cache=True, error_model="numpy")'
+
+
+def _flip(sign: str) -> str:
+    return "+" if sign == "-" else "-"
+
+
+def _row(sign: str, row: str, col: str = "j") -> str:
+    """Source adding a term's derivatives to row ``row`` of Rp, Rw (column ``col``: j for
+    d/dphi + d/dpsi, j - 1 for the d/dphi of phi_j = psi_j - psi_{j-1}) and rt."""
+    if col == "j":
+        return f"Rp[{row}, j] {sign}= dphi + dpsi; Rw[{row}, j] {sign}= dw + dpd; rt[{row}] {sign}= dt"
+    return f"Rp[{row}, {col}] {sign}= dphi; Rw[{row}, {col}] {sign}= dw"
 
 
 def _jacobian_lines(at: Callable[[str, int | str], str], flags: list[str]) -> list[str]:
@@ -142,16 +119,12 @@ def _jacobian_lines(at: Callable[[str, int | str], str], flags: list[str]) -> li
               f"            if {tj.guard}:",
               f"                dphi = {d['phi']}", f"                dw = {d['w']}", f"                dpsi = {d['psi']}",
               f"                dpd = {d['psi_dot']}", f"                dt = {d['t']}"]
-        sign = "-" if tj.kind == "joint" else "+"
-        rows = ["j"] + (["j - 1"] if tj.kind == "joint" else [])
-        for row in rows:
-            sg = sign if row == "j" else ("+" if sign == "-" else "-")
-            ind = "                " + ("" if row == "j" else "    ")
-            if row != "j":
-                L.append("                if j > 0:")
-            L += [f"{ind}Rp[{row}, j] {sg}= dphi + dpsi", f"{ind}Rw[{row}, j] {sg}= dw + dpd", f"{ind}rt[{row}] {sg}= dt"]
-            L += [f"{ind}if j > 0:", f"{ind}    Rp[{row}, j - 1] {'+' if sg == '-' else '-'}= dphi",
-                  f"{ind}    Rw[{row}, j - 1] {'+' if sg == '-' else '-'}= dw"]
+        ind = " " * 16
+        own = "-" if tj.kind == "joint" else "+"  # the term's sign in r_j
+        L += [f"{ind}{_row(own, 'j')}"]
+        L += [f"{ind}if j > 0:", f"{ind}    {_row(_flip(own), 'j', 'j - 1')}"]
+        if tj.kind == "joint":  # D^T: the joint torque also acts, reversed, on link j - 1
+            L += [f"{ind}    {_row(_flip(own), 'j - 1')}", f"{ind}    {_row(own, 'j - 1', 'j - 1')}"]
     return L
 
 
@@ -162,7 +135,7 @@ def effect_module_source() -> str:
 
     per, scalar = kernel_layout(_registry())
     flags = flag_effects(_registry())
-    at, sca, lag = _fields(None)
+    at, lag = _fields()
     K, E = len(per), len(flags)
     offsets = [f"    o{k} = oX + {1 + E} + {k} * n" for k in range(K)]
     offsets += [f"    s{m} = oX + {1 + E} + {K} * n + {m}" for m in range(len(scalar))]
@@ -202,10 +175,11 @@ def effect_module_source() -> str:
             L += ["                work[wr + j] -= v", "                if j > 0:", "                    work[wr + j - 1] += v"]
         else:
             L += ["                work[wr + j] += v"]
-    if lag is not None:
+    if lag is not None:  # the drive applies the state tau_m = x[2n], tau_m' = (M_e - tau_m) / T_lag
         L += [f"    if {lag} > 0.0:", "        me = p[oF]", "        if p[oF + 1] != 0.0:",
-              "            me += p[oF + 1] * np.sin(p[oF + 2] * t + p[oF + 3])"]
-        L += ["    " + x for x in _lag_lines(lag, "2 * n", "work[wr]")[1:]]
+              "            me += p[oF + 1] * np.sin(p[oF + 2] * t + p[oF + 3])",
+              "        work[wr] += x[2 * n] - me  # the drive applies tau_m, not M_e",
+              f"        out[2 * n] = (me - x[2 * n]) / {lag}"]
     L += _jacobian_lines(at, flags)
     bearing = _terms(at, "j", "phi", "w", "x[j]", "x[n + j]", "p[oE + j]", load="load")
     on = " or ".join(f"p[oX + {1 + flags.index(ts.effect)}] != 0.0" for ts in bearing) or "False"
@@ -228,7 +202,6 @@ def effect_module_source() -> str:
               "        w = x[n + j] - (x[n + j - 1] if j > 0 else 0.0)",
               "        phi = x[j] - (x[j - 1] if j > 0 else 0.0)",
               "        m = 0.0"]
-        bearing = _terms(at, "j", "phi", "w", "x[j]", "x[n + j]", "p[oE + j]", load="load")
         for ts in bearing:
             L += [f"        if {ts.guard}:  # {ts.effect}", f"            m += {ts.expression}"]
         L += ["        mr[j] = m"]
@@ -299,6 +272,7 @@ def rhs_source(n: int) -> str:
     a(f"        effect_forces(t, x, out, p, work, {n}, {oF + 4})")
     for i in range(n):
         a(f"        r{i} = work[{wr + i}]")
+
     def mij(i: int, j: int) -> str:
         return f"p[{oK + i * n + i}]" if i == j else f"C{min(i, j)}_{max(i, j)}"
 
