@@ -44,6 +44,9 @@ if TYPE_CHECKING:
 
     from ..ident.parameter import Parameter
 
+#: the kinds of term that are a torque written by ``Effect.torque`` (module docstring)
+TORQUE_KINDS = ("joint", "link", "bearing")
+
 #: a number, or a function of the model's torque scale t [N m] (its largest dry torque)
 Scaled = float | Callable[[float], float]
 
@@ -241,7 +244,7 @@ class Effect:
         (a joint torque added to M_Rj, a torque on the absolute angle i), each (N, n) [N m]
         or None: ``torque`` on the samples (a link torque tau_i enters the left-hand side
         as -tau_i). None for a measurement or drive term, or where the term is off."""
-        if self.kernel_term not in ("joint", "link", "bearing"):
+        if self.kernel_term not in TORQUE_KINDS:
             return None, None
         coef = {c.sym: eff.vector(c.kernel_field, c.kernel_default) for c in self.kernel_coefficients()}
         amps = [coef[c.sym] for c in self.kernel_coefficients() if c.amplitude]

@@ -22,13 +22,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from .base import Effect
+from .base import TORQUE_KINDS, Effect
 from .terms import SOURCE_OPS, Coefficients, Dual, Source, State, dual_ops
 
 #: the local state's variables a term's derivatives are taken by
 VARIABLES = ("phi", "w", "psi", "psi_dot", "t")
 
-KINDS = ("joint", "link", "bearing", "drive_lag")
+KINDS = TORQUE_KINDS + ("drive_lag",)
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ def kernel_effects(registry: dict[str, Effect]) -> list[Effect]:
 def flag_effects(registry: dict[str, Effect]) -> list[str]:
     """The effects with a joint, link or bearing term, in order: each has a switch in p, so
     the kernels skip an effect that is off with one test."""
-    return [e.name for e in kernel_effects(registry) if e.kernel_term in ("joint", "link", "bearing")]
+    return [e.name for e in kernel_effects(registry) if e.kernel_term in TORQUE_KINDS]
 
 
 def kernel_layout(registry: dict[str, Effect]) -> tuple[list[KernelField], list[KernelField]]:

@@ -78,7 +78,7 @@ from analytic._effect_terms import DRIVE_LAG_FIELD
 from analytic.dynamics import Effects
 
 from ...effects import REGISTRY
-from ...effects.base import Effect
+from ...effects.base import TORQUE_KINDS, Effect
 from ...effects.terms import MATH_OPS, Coefficients, State, exudyn_ops
 
 TWO_OVER_PI = 2.0 / math.pi
@@ -138,16 +138,20 @@ class EffectTerm:
 
     effect: Effect
     coefficients: dict[str, list[float]]
+    #: per joint/link: the coefficients as ``torque`` reads them, and whether the term is on
+    #: there (built once: the Python user function reads them at every call)
+    at: list[Coefficients] = field(init=False, repr=False)
+    on_at: list[bool] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n = len(next(iter(self.coefficients.values())))
+        self.at = [Coefficients({k: v[j] for k, v in self.coefficients.items()}) for j in range(n)]
+        amps = [c.sym for c in self.effect.kernel_coefficients() if c.amplitude]
+        self.on_at = [any(self.coefficients[k][j] != 0.0 for k in amps) for j in range(n)]
 
     @property
     def kind(self) -> str:
         return str(self.effect.kernel_term)
-
-    def at(self, j: int) -> Coefficients:
-        return Coefficients({k: v[j] for k, v in self.coefficients.items()})
-
-    def on_at(self, j: int) -> bool:
-        return any(self.coefficients[c.sym][j] != 0.0 for c in self.effect.kernel_coefficients() if c.amplitude)
 
     def variable_names(self, j: int) -> dict[str, str]:
         """symbol -> name of the Exudyn symbolic variable at joint/link j."""
@@ -184,7 +188,7 @@ class EffectParameters:
         e.packed()  # analytic's validation (load friction needs tail masses and lengths)
         terms = []
         for effect in REGISTRY.values():
-            if effect.kernel_term not in ("joint", "link", "bearing"):
+            if effect.kernel_term not in TORQUE_KINDS:
                 continue
             coef = effect.kernel_coefficients()
             vals = {c.sym: e.vector(c.kernel_field) for c in coef}
@@ -279,8 +283,8 @@ def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: 
             pd += q_t[j]
             s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=eps[j], t=t)
             for term in e.terms:
-                if term.kind != "bearing" and term.on_at(j):
-                    v = term.effect.torque(s, term.at(j), MATH_OPS)
+                if term.kind != "bearing" and term.on_at[j]:
+                    v = term.effect.torque(s, term.at[j], MATH_OPS)
                     if term.kind == "joint":
                         out[j] -= v
                     else:
@@ -336,8 +340,8 @@ def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: 
             fy = sy[j] + tail[j] * (py + g)
             s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=eps[j], t=t, load=sqrt(fx * fx + fy * fy))
             for term in bearing:
-                if term.on_at(j):
-                    out[j] -= term.effect.torque(s, term.at(j), MATH_OPS)
+                if term.on_at[j]:
+                    out[j] -= term.effect.torque(s, term.at[j], MATH_OPS)
             px += ell[j] * exs[j]
             py += ell[j] * eys[j]
         return out
