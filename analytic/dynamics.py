@@ -73,6 +73,7 @@ def packed_size(n: int) -> int:
 EFFECT_FIELDS = tuple(f[0] for f in INDEX_FIELDS + SCALAR_FIELDS)
 _DEFAULT = {f[0]: f[1] for f in INDEX_FIELDS + SCALAR_FIELDS}
 _AMPLITUDES = tuple(f[0] for f in INDEX_FIELDS + SCALAR_FIELDS if f[2])
+_SCALAR_NAMES = frozenset(f[0] for f in SCALAR_FIELDS)
 
 
 class Effects:
@@ -121,13 +122,6 @@ class Effects:
         on = {k: v for k, v in self._values.items() if v is not None}
         return f"Effects(n={self.n}, {on})"
 
-    def replace(self, **fields: Array | float | None) -> "Effects":
-        """A copy with ``fields`` changed (the others, and g, kept)."""
-        values = {k: v for k, v in self._values.items() if v is not None}
-        g = fields.pop("gravity_mps2", self.gravity_mps2)
-        values.update(fields)
-        return Effects(self.n, gravity_mps2=g, **values)
-
     def vector(self, name: str, default: float | None = None) -> Array:
         """A per-index field as (n,) (its kernel default, or ``default``, where not given)."""
         v = getattr(self, name)
@@ -159,9 +153,6 @@ class Effects:
         flags = [1.0 if any(f[3] == e and f[2] and np.any(v != 0.0) for f, v in zip(INDEX_FIELDS, per)) else 0.0
                  for e in FLAG_EFFECTS]
         return np.concatenate([[1.0 if self.active else 0.0], flags, *per, scalar, [self.gravity_mps2]])
-
-
-_SCALAR_NAMES = frozenset(f[0] for f in SCALAR_FIELDS)
 
 
 def work_size(n: int) -> int:

@@ -316,7 +316,7 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     rounds: list[dict] = []
     forced = data.amplitude_nm is not None
     dropped: list[EffectTerm] = []  # a term the backward step removed is not offered again
-    eq_runs = prepare_runs(fit_data, None, None, settings.drive_timing) if settings.discover else []
+    eq_runs: list[RunData] = []  # the fitted runs whole at full rate, prepared when discovery first runs
     rejected_discovered: list[EffectTerm] = []
 
     def judge(fit: IdentificationResult, fit_held: float | None) -> tuple[float, float, bool, bool]:
@@ -349,6 +349,7 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
                 say(f"  {cand['term'].label()}: {100 * share:.0f} % of the excess, F_cr {100 * drop:.0f} % lower"
                     + ("" if held_ok else ", held-out error not lower") + ": not kept")
         if not kept and settings.discover:
+            eq_runs = eq_runs or prepare_runs(fit_data, None, None, settings.drive_timing)
             dcand, dfit, found = discovery_round(current, prior, runs, eq_runs, settings,
                                                  rejected_discovered, say)
             record["discovery"] = found.to_json()

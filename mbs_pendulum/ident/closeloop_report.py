@@ -145,7 +145,9 @@ def _discovered_terms(res: CloseLoopResult, data: ExperimentSet, out: Path) -> d
     from .discovery import DiscoverySettings, weak_regression
     from .problem import prepare_runs
 
-    out_terms = {}
+    out_terms: dict = {}
+    runs: list | None = None
+    st = DiscoverySettings()
     for t in res.accepted:
         effect = REGISTRY[t.name]
         if effect.offered:
@@ -156,13 +158,12 @@ def _discovered_terms(res: CloseLoopResult, data: ExperimentSet, out: Path) -> d
         se = res.final.uncertainty.get("standard_error", {}).get(name)
         step = next((r for r in res.rounds if r.get("chosen") == t.to_json() and r.get("kept")), {})
         fig = f"discovered_{effect.feature.key}_{t.key}{t.index}.png"
-        runs = prepare_runs(data, None)
-        st = DiscoverySettings()
+        runs = runs or prepare_runs(data, None)
+        # the residual without the term, and the term's part: the weak form is linear in its coefficient
         y0, cols, _ = weak_regression(res.final.structure.without_term(t), res.final.values, runs, [t], st)
-        yf, _, _ = weak_regression(res.final.structure, res.final.values, runs, [], st)
         n = res.final.structure.n
-        plot_discovered_term(-y0.reshape(-1, n), -yf.reshape(-1, n), -(cols[:, 0] * value).reshape(-1, n), t.index,
-                             out / fig, effect.expression(t.index, value))
+        without, part = -y0.reshape(-1, n), (cols[:, 0] * value).reshape(-1, n)
+        plot_discovered_term(without, without + part, -part, t.index, out / fig, effect.expression(t.index, value))
         out_terms[t] = {**t.to_json(), "expression": effect.expression(t.index, value), "coefficient_nm": value,
                         "standard_error_nm": se, "heldout_rms_before": step.get("heldout_rms_before"),
                         "heldout_rms_after": step.get("heldout_rms_after"), "figure": fig}

@@ -39,7 +39,7 @@ import numpy as np
 
 from ..effects import REGISTRY
 from ..effects.dictionary import DictionaryTerm
-from ..residuals.equation_error import chain_lhs
+from ..residuals.equation_error import effect_lhs, motion
 from ..residuals.weak_form import base_columns, weak_residual, window_integrals
 from .parameters import EffectTerm, ModelStructure
 from .problem import RunData
@@ -107,14 +107,14 @@ def dictionary_terms(n: int, exclude: list[EffectTerm] = ()) -> list[EffectTerm]
     return [t for t in out if t not in exclude]
 
 
-def _with_unit(model, term: EffectTerm):
-    """The model with term's coefficient 1 at its index (on top of its effects)."""
-    from analytic import ChainModel
+def _unit_effects(n: int, term: EffectTerm, gravity_mps2: float):
+    """Effects with only ``term``'s coefficient, 1 at its index."""
+    from analytic.dynamics import Effects
 
     (c,) = REGISTRY[term.name].kernel_coefficients()
-    vec = np.zeros(model.n_links)
+    vec = np.zeros(n)
     vec[term.index - 1] = 1.0
-    return ChainModel(model.lumped, model.resistance, model.forcing, model.effects.replace(**{c.kernel_field: vec}))
+    return Effects(n, gravity_mps2=gravity_mps2, **{c.kernel_field: vec})
 
 
 def weak_regression(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
@@ -136,8 +136,9 @@ def weak_regression(structure: ModelStructure, values: dict[str, float], runs: l
         ps, pd, tt, win = wr["psi"], wr["psi_dot"], wr["t"], wr["windows"]
         if win.shape[0] < 2:
             continue
-        base = chain_lhs(model, ps, pd, np.zeros_like(ps), tt)
-        cols = [window_integrals(chain_lhs(_with_unit(model, term), ps, pd, np.zeros_like(ps), tt) - base,
+        m = motion(model, ps, pd, np.zeros_like(ps), tt)  # the dictionary's terms do not read psi_ddot
+        g = model.effects.gravity_mps2
+        cols = [window_integrals(effect_lhs(_unit_effects(model.n_links, term, g), m, [REGISTRY[term.name]]),
                                  tt, win).reshape(-1) for term in terms]
         ys.append(-wr["residual"].reshape(-1))
         thetas.append(np.column_stack(cols) if cols else np.zeros((win.shape[0] * model.n_links, 0)))
@@ -170,7 +171,7 @@ def _rss(Theta: np.ndarray, y: np.ndarray, cols: np.ndarray) -> tuple[float, np.
 
 def discover(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
              exclude: list[EffectTerm] = (), settings: DiscoverySettings | None = None) -> DiscoveryResult:
-    """Sparse regression of the equation-error residual on the dictionary (module docstring)."""
+    """Sparse regression of the weak-form residual on the dictionary (module docstring)."""
     st = settings or DiscoverySettings()
     n = structure.n
     terms = dictionary_terms(n, list(exclude) + list(structure.terms))
@@ -210,7 +211,6 @@ def discover(structure: ModelStructure, values: dict[str, float], runs: list[Run
     full_coef = np.zeros(len(terms))
     full_coef[stable] = coef / norm[stable]
     cands = []
-    idx_stable = np.nonzero(stable)[0]
     for k, term in enumerate(terms):
         c = Candidate(term, float(full_coef[k]), float(inclusion[k]))
         if not live[k]:
@@ -221,7 +221,7 @@ def discover(structure: ModelStructure, values: dict[str, float], runs: list[Run
         else:
             without = stable.copy()
             without[k] = False
-            rss_k, coef_k = _rss(Tn, yw, without)
+            rss_k, _ = _rss(Tn, yw, without)
             c.explained = float((rss_k - rss_all) / max(rss0, 1e-300))
             if c.explained < st.min_explained:
                 c.reason = f"explains {100 * c.explained:.1f} % of the torque residual (< {100 * st.min_explained:.0f} %)"
@@ -234,5 +234,5 @@ def discover(structure: ModelStructure, values: dict[str, float], runs: list[Run
         c.proposed = False
         c.reason = f"ranked below the first {st.max_proposals} proposals"
     notes = [f"{len(terms)} dictionary terms, {n_s} windows of {st.window_s:g} s (weak form), "
-             f"{len(idx_stable)} stable; residual explained by them {100 * (1 - rss_all / max(rss0, 1e-300)):.1f} %"]
+             f"{int(stable.sum())} stable; residual explained by them {100 * (1 - rss_all / max(rss0, 1e-300)):.1f} %"]
     return DiscoveryResult(cands, int(n_s), rss0, notes)

@@ -13,7 +13,11 @@ from analytic.chain import gravity_torque
 from analytic.resistance import TWO_OVER_PI, joint_torque, relative_velocity
 
 if TYPE_CHECKING:
-    from analytic.dynamics import ChainModel
+    from collections.abc import Iterable
+
+    from analytic.dynamics import ChainModel, Effects
+
+    from ..effects.base import Effect, Motion
 
 from .signals import Array, _as_2d, _sample_step
 
@@ -29,18 +33,55 @@ def _odd_window(window_s: float, dt: float, polyorder: int) -> int:
     return w
 
 
+def _joint_rows(mr: Array) -> Array:
+    """D^T M_R: the joint torques mr (N, n) as torques on the links' rows (joint j acts on
+    link j, and reversed on link j - 1)."""
+    return mr - np.concatenate([mr[:, 1:], np.zeros((mr.shape[0], 1))], axis=1)
+
+
+def motion(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array, t: Array | None = None) -> "Motion":
+    """The measured motion as the effects' equation-error regressors read it
+    (``effects.base.Motion``), for ``effect_lhs``."""
+    from ..effects.base import Motion
+
+    psi, psi_dot, psi_ddot = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (psi, psi_dot, psi_ddot))
+    w = relative_velocity(psi_dot)
+    eps = np.asarray(model.resistance.eps_s, float)
+    return Motion(psi, psi_dot, psi_ddot, w, relative_velocity(psi), np.cos(psi), np.sin(psi), psi_dot * psi_dot,
+                  TWO_OVER_PI * np.arctan(eps * w), model.lumped.K, model.lumped.M, eps,
+                  None if t is None else np.asarray(t, float).reshape(-1, 1))
+
+
+def effect_lhs(eff: "Effects", m: "Motion", effects: "Iterable[Effect] | None" = None) -> Array:
+    """The terms of ``effects`` (default: every effect of the registry) with the values of
+    ``eff`` in the left-hand side on the motion m [N m], (N, n): their joint torques through
+    D^T, their link torques tau_i as -tau_i."""
+    from ..effects import REGISTRY
+
+    mr = np.zeros_like(m.psi)
+    tau_abs = np.zeros_like(m.psi)
+    for effect in REGISTRY.values() if effects is None else effects:
+        joint, absolute = effect.lhs_torques(eff, m)
+        if joint is not None:
+            mr = mr + joint
+        if absolute is not None:
+            tau_abs = tau_abs + absolute
+    return tau_abs + _joint_rows(mr)
+
+
 def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array, t: Array | None = None) -> Array:
     """Left-hand side of the equations of motion without the drive, per sample [N m], (N, n):
 
         M(psi) psi_ddot + S(psi) psi_dot^2 + D^T M_R(D psi_dot) + G(psi)   (+ effects)
 
     from model.lumped (K, M) and model.resistance (eq. 3), plus the optional terms of
-    ``model.effects`` (analytic.dynamics.Effects) when they are on: Stribeck
-    Ts_j exp(-(w_j/vs_j)^2)(2/pi) arctan(eps_j w_j), joint stiffness k_j (phi_j - phi0_j),
-    load-dependent friction mu_j |F_j| (2/pi) arctan(eps_j w_j) (all added to M_Rj), and air
-    drag kd_i |psi_dot_i| psi_dot_i on link i. The reaction force F_j is evaluated with the
-    given psi_ddot (exactly; the simulation kernel takes one fixed-point step, O(mu^2) off).
-    The motor lag acts on the drive and is handled in ``equation_error``.
+    ``model.effects`` (analytic.dynamics.Effects) when they are on (``effect_lhs``: each
+    effect's ``torque`` on the samples), e.g. Stribeck Ts_j exp(-(w_j/vs_j)^2)(2/pi)
+    arctan(eps_j w_j), joint stiffness k_j (phi_j - phi0_j), load-dependent friction mu_j
+    |F_j| (2/pi) arctan(eps_j w_j) (all added to M_Rj), and air drag kd_i |psi_dot_i|
+    psi_dot_i on link i. The reaction force F_j is evaluated with the given psi_ddot
+    (exactly; the simulation kernel takes one fixed-point step, O(mu^2) off). The motor lag
+    acts on the drive and is handled in ``equation_error``.
 
     Vectorised without n x n arrays per sample: with c = cos psi, s = sin psi,
     M_ij = K_ij (c_i c_j + s_i s_j) and S_ij = K_ij (s_i c_j - c_i s_j), so
@@ -53,25 +94,12 @@ def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array, t:
     v2 = psi_dot * psi_dot
     Ma = c * ((c * psi_ddot) @ K) + s * ((s * psi_ddot) @ K)
     Sv = s * ((c * v2) @ K) - c * ((s * v2) @ K)
-    w = relative_velocity(psi_dot)
-    mr = joint_torque(model.resistance, w)  # per joint, (N, n)
-    tau_abs = Ma + Sv + gravity_torque(Mg, psi)
+    mr = joint_torque(model.resistance, relative_velocity(psi_dot))  # per joint, (N, n)
+    lhs = Ma + Sv + gravity_torque(Mg, psi) + _joint_rows(mr)
     eff = getattr(model, "effects", None)
     if eff is not None and eff.active:  # every effect of the library adds its own term
-        from ..effects import REGISTRY
-        from ..effects.base import Motion
-
-        m = Motion(psi, psi_dot, psi_ddot, w, relative_velocity(psi), c, s, v2,
-                   TWO_OVER_PI * np.arctan(model.resistance.eps_s * w), K, Mg, np.asarray(model.resistance.eps_s, float),
-                   None if t is None else np.asarray(t, float).reshape(-1, 1))
-        for effect in REGISTRY.values():
-            joint, absolute = effect.lhs_torques(eff, m)
-            if joint is not None:
-                mr = mr + joint
-            if absolute is not None:
-                tau_abs = tau_abs + absolute
-    tau_r = mr - np.concatenate([mr[:, 1:], np.zeros((mr.shape[0], 1))], axis=1)  # D^T M_R
-    return tau_abs + tau_r
+        lhs = lhs + effect_lhs(eff, motion(model, psi, psi_dot, psi_ddot, t))
+    return lhs
 
 
 def lagged_drive(torque_nm: Array, dt: float, lag_s: float) -> Array:
