@@ -261,7 +261,7 @@ def rhs_into_4(t, x, out, p, work):
     out[7] = z3
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def rhs_free_1(t, x, out, p):
     """dx/dt of the 1-link chain into out, no effect on (p's effects block is not read)."""
     w0 = x[1]
@@ -285,7 +285,7 @@ def rhs_free_1(t, x, out, p):
     out[1] = z0
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def rhs_free_2(t, x, out, p):
     """dx/dt of the 2-link chain into out, no effect on (p's effects block is not read)."""
     w0 = x[2]
@@ -327,7 +327,7 @@ def rhs_free_2(t, x, out, p):
     out[3] = z1
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def rhs_free_3(t, x, out, p):
     """dx/dt of the 3-link chain into out, no effect on (p's effects block is not read)."""
     w0 = x[3]
@@ -391,7 +391,7 @@ def rhs_free_3(t, x, out, p):
     out[5] = z2
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def rhs_free_4(t, x, out, p):
     """dx/dt of the 4-link chain into out, no effect on (p's effects block is not read)."""
     w0 = x[4]
@@ -490,16 +490,9 @@ def rhs_into(t, x, out, p, work):
     without effects never compiles them."""
     n = int(p[0])
     if work is None:
-        if n == 1:
-            rhs_free_1(t, x, out, p)
-        elif n == 2:
-            rhs_free_2(t, x, out, p)
-        elif n == 3:
-            rhs_free_3(t, x, out, p)
-        elif n == 4:
-            rhs_free_4(t, x, out, p)
-        else:
+        if n > 4:
             raise ValueError("rhs_into: work None needs n <= 4 (analytic.dynamics.kernel_work)")
+        rhs_free(t, x, out, p)
     else:
         ox = 1 + n * n + 4 * n + 4
         if p[ox] != 0.0 and bearing_on(p, n, ox):  # a bearing term: only the loop form has it
@@ -514,3 +507,19 @@ def rhs_into(t, x, out, p, work):
             rhs_into_4(t, x, out, p, work)
         else:
             rhs_into_loops(t, x, out, p, work)
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+def rhs_free(t, x, out, p):
+    """dx/dt into out without effects, n <= 4 (``analytic.dynamics.kernel_work`` None):
+    the free kernels' dispatch for callers compiled without reference counting (the
+    stepping loop's free field); other n leave out untouched (kernel_work rules them out)."""
+    n = int(p[0])
+    if n == 1:
+        rhs_free_1(t, x, out, p)
+    elif n == 2:
+        rhs_free_2(t, x, out, p)
+    elif n == 3:
+        rhs_free_3(t, x, out, p)
+    elif n == 4:
+        rhs_free_4(t, x, out, p)

@@ -80,6 +80,10 @@ _NB = '@nb.njit(cache=True, error_model="numpy", inline="always")'
 #: the effect terms are compiled once, not inlined into every kernel and integrator (with the
 #: dictionary's terms, inlining them took the first compilation from ~40 s to ~210 s)
 _NB_CALL = '@nb.njit(cache=True, error_model="numpy")'
+#: the free kernels allocate nothing: compiled without reference counting (each array
+#: argument of a compiled call otherwise costs an atomic increment and decrement, ~15 ns
+#: of a ~70 ns field of the triple pendulum); what they call compiles the same way
+_NB_FREE = '@nb.njit(cache=True, error_model="numpy", _nrt=False)'
 
 
 def _flip(sign: str) -> str:
@@ -247,7 +251,7 @@ def rhs_source(n: int, effects: bool = True) -> str:
     a = L.append
     # compiled once each and called from rhs_into (IR-inlining the four free kernels took ~14 s
     # of a first run's ~20 s of compilation; warm runs +3 %)
-    a(_NB_CALL)
+    a(_NB_CALL if effects else _NB_FREE)
     if effects:
         a(f"def rhs_into_{n}(t, x, out, p, work):")
         a(f'    """dx/dt of the {n}-link chain into out (work: scratch of analytic.dynamics.work_size(n), used with effects on)."""')
@@ -343,33 +347,45 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
              "    the effects' terms only; numba prunes the other branch per type of ``work``, so a run",
              '    without effects never compiles them."""',
              "    n = int(p[0])",
-             "    if work is None:"]
-    for n in range(1, max_n + 1):
-        kw = "if" if n == 1 else "elif"  # noqa: SIM108
-        lines += [f"        {kw} n == {n}:", f"            rhs_free_{n}(t, x, out, p)"]
-    lines += ["        else:",
-              f'            raise ValueError("rhs_into: work None needs n <= {max_n} (analytic.dynamics.kernel_work)")',
-              "    else:",
-              "        ox = 1 + n * n + 4 * n + 4",
-              "        if p[ox] != 0.0 and bearing_on(p, n, ox):  # a bearing term: only the loop form has it",
-              "            rhs_into_loops(t, x, out, p, work)"]
+             "    if work is None:",
+             f"        if n > {max_n}:",
+             f'            raise ValueError("rhs_into: work None needs n <= {max_n} (analytic.dynamics.kernel_work)")',
+             "        rhs_free(t, x, out, p)",
+             "    else:",
+             "        ox = 1 + n * n + 4 * n + 4",
+             "        if p[ox] != 0.0 and bearing_on(p, n, ox):  # a bearing term: only the loop form has it",
+             "            rhs_into_loops(t, x, out, p, work)"]
     for n in range(1, max_n + 1):
         lines += [f"        elif n == {n}:", f"            rhs_into_{n}(t, x, out, p, work)"]
     lines += ["        else:", "            rhs_into_loops(t, x, out, p, work)"]
     parts.append("\n".join(lines) + "\n")
+    free = ["", "", _NB_FREE[:-1] + ', inline="always")', "def rhs_free(t, x, out, p):",
+            f'    """dx/dt into out without effects, n <= {max_n} (``analytic.dynamics.kernel_work`` None):',
+            "    the free kernels' dispatch for callers compiled without reference counting (the",
+            '    stepping loop\'s free field); other n leave out untouched (kernel_work rules them out)."""',
+            "    n = int(p[0])"]
+    for n in range(1, max_n + 1):
+        free += [f"    {'if' if n == 1 else 'elif'} n == {n}:", f"        rhs_free_{n}(t, x, out, p)"]
+    parts.append("\n".join(free) + "\n")
     return "".join(parts)
 
 
 def main() -> None:
+    try:
+        from . import codegen_dop853
+    except ImportError:  # run as a script (python analytic/codegen.py)
+        import codegen_dop853  # type: ignore[no-redef]
+
     EFFECT_MODULE_PATH.write_text(effect_module_source())
     MODULE_PATH.write_text(module_source())
+    codegen_dop853.main()
     # numba checks only a cached function's own file: drop the compiled caches of the
     # project so callers of the kernels (integrator, variational equations) are recompiled
     root = MODULE_PATH.parent.parent
     stale = [f for pkg in ("analytic", "mbs_pendulum") for f in (root / pkg).rglob("__pycache__/*.nb[ic]")]
     for f in stale:
         f.unlink()
-    print(f"wrote {EFFECT_MODULE_PATH} and {MODULE_PATH}; removed {len(stale)} cached numba files")
+    print(f"wrote {EFFECT_MODULE_PATH}, {MODULE_PATH} and {codegen_dop853.MODULE_PATH}; removed {len(stale)} cached numba files")
 
 
 if __name__ == "__main__":

@@ -27,9 +27,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._unrolled import rhs_into
+from ._dop853_steps import stage_sum
+from ._unrolled import rhs_free, rhs_into
 from .chain import Array
-from .dop853 import N_STAGES, stage_sum
+from .dop853 import N_STAGES
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -140,25 +141,46 @@ def add_reactions(y, out, p, G, act, beta, lam):
         out[n + i] += s
 
 
-@nb.njit(cache=True, error_model="numpy")
-def stages(s0, s1, t, y, h, Kst, ynew, ytmp, A, C, p, work, G, act, beta, lam):
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def free_stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, n2):
+    """``stages`` over the free field without effects (``rhs_free``): no array allocated,
+    compiled without reference counting (the rows K_s are then views at no cost)."""
+    for s in range(s0, s1):
+        if s == N_STAGES:
+            stage_sum(Kst, s, y, h, ynew, n2)
+            rhs_free(t + h, ynew, Kst[s], p)
+        else:
+            stage_sum(Kst, s, y, h, ytmp, n2)
+            rhs_free(t + C[s] * h, ytmp, Kst[s], p)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, work, G, act, beta, lam, n2):
     """Stages s0 <= s < s1 of the DOP853 step from (t, y) over the field with the active set,
 
         K_s = f(t + C_s h, y + h sum_{j<s} A_sj K_j),
 
-    stage 12 (A[12] = B, C[12] = 1: the step's end) into ``ynew``, the others into ``ytmp``.
-    The one place a step and its dense output evaluate the field (the kernels are called
-    from here only). The step's end has its own branch rather than a reassigned target
-    array: measured 8 % faster on 20 s of C1."""
+    stage 12 (A[12] = B, C[12] = 1: the step's end) into ``ynew``, the others into ``ytmp``;
+    n2 the state's size. The one place a step and its dense output evaluate the field (the
+    kernels are called from here only). Inlined into the stepping loop: a compiled call with
+    its dozen array arguments would cost two atomic reference-count operations per array.
+    Without effects and with no contact active, the stages are ``free_stages``."""
+    if work is None:
+        if G is None:
+            free_stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, n2)
+            return
+        if act.size == 0:
+            free_stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, n2)
+            return
     for s in range(s0, s1):
         if s == N_STAGES:
-            stage_sum(Kst, A, s, y, h, ynew)
+            stage_sum(Kst, s, y, h, ynew, n2)
             rhs_into(t + h, ynew, Kst[s], p, work)
             if G is not None:
                 if act.size:
                     add_reactions(ynew, Kst[s], p, G, act, beta, lam)
         else:
-            stage_sum(Kst, A, s, y, h, ytmp)
+            stage_sum(Kst, s, y, h, ytmp, n2)
             rhs_into(t + C[s] * h, ytmp, Kst[s], p, work)
             if G is not None:
                 if act.size:

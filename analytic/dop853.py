@@ -2,8 +2,16 @@
 
 Dormand-Prince 8(5,3) (Hairer): the Runge-Kutta tableau (A, B, C), the error estimators
 (E3, E5), the dense-output coefficients (D, 7th order), taken at import from scipy's DOP853
-so that all integrators share one set of constants; the stage sums, Hairer's starting-step
-heuristic, the error norm, the step-size factor and the dense output, compiled with numba.
+so that all integrators share one set of constants; Hairer's starting-step heuristic, the
+step-size factor, row copies and the evaluation of the dense output, compiled with numba.
+The stage sums, the error measure and the dense-output coefficients, with the coefficients
+written in, are generated from these arrays into ``analytic._dop853_steps``
+(``analytic.codegen_dop853``).
+
+A state's size n2 is passed as an int or as a tuple of n2 zeros (``state_token``): the
+tuple's type carries n2, so that numba compiles the loops over the state with a known trip
+count (a literal integer argument would be dispatched again on every call from Python, ~5 ms).
+
 One stepping loop is layered over these, ``event_location.event_segment``: the constrained
 field with event location, of which free flight (``integrate``) is the case with no contact
 watched or active.
@@ -13,6 +21,8 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+from numba import types
+from numba.extending import overload
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 N_STAGES = _dop.N_STAGES  # 12
@@ -28,7 +38,26 @@ MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 
 
-@nb.njit(cache=True, error_model="numpy")
+def state_token(n2: int) -> tuple[int, ...]:
+    """The size n2 of a state as a type: a tuple of n2 zeros (see ``state_size``)."""
+    return (0,) * int(n2)
+
+
+def state_size(n2: int | tuple[int, ...]) -> int:
+    """n2 itself, or the length of its token (a compile-time constant in compiled code)."""
+    return n2 if isinstance(n2, int) else len(n2)
+
+
+@overload(state_size, inline="always")
+def _state_size(n2):
+    if isinstance(n2, types.BaseTuple):
+        return lambda n2: len(n2)
+    return lambda n2: n2
+
+
+#: the loop's small helpers allocate nothing and are compiled without reference counting
+#: (an array argument of a compiled call otherwise costs two atomic operations)
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
 def copy_into(dst, src):
     """dst[:] = src for equal-length 1-D arrays, as a plain loop (a slice assignment compiles
     numba's shape-mismatch message code: seconds of first-run compilation)."""
@@ -36,46 +65,38 @@ def copy_into(dst, src):
         dst[i] = src[i]
 
 
-@nb.njit(cache=True, error_model="numpy")
-def stage_sum(Kst, A, s, y, h, out):
-    """out = y + h sum_{j<s} A[s, j] K_j (row s of the tableau read in place: no view of it)."""
-    n2 = y.size
-    for i in range(n2):
-        acc = 0.0
-        for j in range(s):
-            acc += A[s, j] * Kst[j, i]
-        out[i] = y[i] + h * acc
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def copy_row(M, dst, src, n2):
+    """M[dst, :n2] = M[src, :n2] (rows of a 2-D array, no view made)."""
+    for i in range(state_size(n2)):
+        M[dst, i] = M[src, i]
 
 
-@nb.njit(cache=True, error_model="numpy")
-def dense_coefficients(h, y_old, y, Kst, F, D):
-    """The 7 x n interpolation coefficients F of a step from its 16 stages (Hairer's DOP853)."""
-    n2 = y.size
-    for i in range(n2):
-        dy = y[i] - y_old[i]
-        F[0, i] = dy
-        F[1, i] = h * Kst[0, i] - dy
-        F[2, i] = 2.0 * dy - h * (Kst[N_STAGES, i] + Kst[0, i])
-    for r in range(4):
-        for i in range(n2):
-            acc = 0.0
-            for j in range(16):
-                acc += D[r, j] * Kst[j, i]
-            F[3 + r, i] = h * acc
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _dense_value(F, y_old, x, i):
+    """Component i of y(t_old + x h) from the coefficients F of a step."""
+    v = 0.0
+    for k in range(7):
+        v += F[6 - k, i]
+        if k % 2 == 0:
+            v *= x
+        else:
+            v *= 1.0 - x
+    return v + y_old[i]
 
 
-@nb.njit(cache=True, error_model="numpy")
-def eval_dense(F, y_old, x, out):
-    """out = y(t_old + x h) from the coefficients F of a step (0 <= x <= 1)."""
-    for i in range(y_old.size):
-        v = 0.0
-        for k in range(7):
-            v += F[6 - k, i]
-            if k % 2 == 0:
-                v *= x
-            else:
-                v *= 1.0 - x
-        out[i] = v + y_old[i]
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def eval_dense(F, y_old, x, out, n2):
+    """out[:n2] = y(t_old + x h) from the coefficients F of a step (0 <= x <= 1)."""
+    for i in range(state_size(n2)):
+        out[i] = _dense_value(F, y_old, x, i)
+
+
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def eval_dense_row(F, y_old, x, out, row, n2):
+    """out[row, :n2] = y(t_old + x h): a sample written into its row of the output."""
+    for i in range(state_size(n2)):
+        out[row, i] = _dense_value(F, y_old, x, i)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -85,7 +106,7 @@ def start_step_trial(y, f0, rtol, atol):
     n2 = y.size
     d0 = 0.0
     d1 = 0.0
-    for i in range(n2):
+    for i in range(state_size(n2)):
         sc = atol + abs(y[i]) * rtol
         d0 += (y[i] / sc) ** 2
         d1 += (f0[i] / sc) ** 2
@@ -100,7 +121,7 @@ def start_step(y, f0, f1, h_, d1, rtol, atol):
     """Second half: h = min(100 h_, (0.01 / max(d1, d2))^(1/8)), d2 ~ |f'| from f1 = f(y + h_ f0)."""
     n2 = y.size
     d2 = 0.0
-    for i in range(n2):
+    for i in range(state_size(n2)):
         sc = atol + abs(y[i]) * rtol
         d2 += ((f1[i] - f0[i]) / sc) ** 2
     d2 = np.sqrt(d2 / n2) / h_
@@ -109,32 +130,6 @@ def start_step(y, f0, f1, h_, d1, rtol, atol):
     else:
         h1 = (0.01 / max(d1, d2)) ** (1.0 / 8.0)
     return min(100.0 * h_, h1)
-
-
-@nb.njit(cache=True, error_model="numpy")
-def error_norm(Kst, y, ynew, h, rtol, atol, E3, E5):
-    """DOP853's error measure of a step (Hairer's 5th/3rd-order blend): (err, finite);
-    err < 1 accepts the step, err = inf if the new state is not finite."""
-    n2 = y.size
-    e5n = 0.0
-    e3n = 0.0
-    finite = True
-    for i in range(n2):
-        e5 = 0.0
-        e3 = 0.0
-        for j in range(N_STAGES + 1):
-            e5 += E5[j] * Kst[j, i]
-            e3 += E3[j] * Kst[j, i]
-        sc = atol + max(abs(y[i]), abs(ynew[i])) * rtol
-        e5n += (e5 / sc) ** 2
-        e3n += (e3 / sc) ** 2
-        if not np.isfinite(ynew[i]):
-            finite = False
-    if not finite:
-        return np.inf, False
-    if e5n == 0.0 and e3n == 0.0:
-        return 0.0, True
-    return h * e5n / np.sqrt((e5n + 0.01 * e3n) * n2), True
 
 
 @nb.njit(cache=True, error_model="numpy")

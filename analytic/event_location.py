@@ -15,26 +15,27 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .constrained import constrained_rhs, gap, stages
-from .dop853 import (N_STAGES, copy_into, dense_coefficients, error_norm, eval_dense, start_step, start_step_trial,
-                     step_factor)
+from ._dop853_steps import dense_coefficients, error_norm
+from .constrained import constrained_rhs, free_stages, gap, stages
+from .dop853 import (N_STAGES, copy_into, copy_row, eval_dense, eval_dense_row, start_step, start_step_trial,
+                     state_size, step_factor)
 
 EVENT_XTOL_S = 1e-13
 NSUB = 8
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _dense(t_old, h, y_old, y, Kst, F, ytmp, A, C, D, p, work, G, act, beta, lam):
+def _dense(t_old, h, y_old, y, Kst, F, ytmp, C, p, work, G, act, beta, lam, n2):
     """The extra stages 13..15 and the 7 x n interpolation coefficients F of the last step."""
-    stages(N_STAGES + 1, 16, t_old, y_old, h, Kst, ytmp, ytmp, A, C, p, work, G, act, beta, lam)
-    dense_coefficients(h, y_old, y, Kst, F, D)
+    stages(N_STAGES + 1, 16, t_old, y_old, h, Kst, ytmp, ytmp, C, p, work, G, act, beta, lam, n2)
+    dense_coefficients(h, y_old, y, Kst, F, n2)
 
 
 @nb.njit(cache=True, error_model="numpy")
 def _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J):
     """g of contact idx (is_gap) or lambda of active slot idx at theta th of the step."""
     n = int(p[0])
-    eval_dense(F, y_old, th, ys)
+    eval_dense(F, y_old, th, ys, ys.size)
     if is_gap:
         g, gd, jd = gap(G, idx, n, ys, J)
         return g
@@ -107,11 +108,13 @@ def _first_crossing(is_gap, idx, f_start, f_end, armed, arm_tol, best_th, t, h, 
 
 
 @nb.njit(cache=True, error_model="numpy")
-def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, C, E3, E5, D, p, work,
-                   G, watch, armed, act, beta, arm_tol, pen_tol, xtol):
+def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, p, work,
+                  G, watch, armed, act, beta, arm_tol, pen_tol, xtol, n2):
     """DOP853 from t0 to t1 or to the first event.
 
-    A (rows 1..15; A[12] = B) and C: the tableau. work: the kernels' scratch (None without
+    C: the tableau's nodes (its coefficients are written into ``analytic._dop853_steps``);
+    n2: the state's size as a ``dop853.state_token`` (or an int): with the token the loops
+    over the state compile with a known trip count (15 % of a free run). work: the kernels' scratch (None without
     effects, ``dynamics.kernel_work``); G None: no contacts, the free field (the event
     checks below are then pruned at compile time).
 
@@ -122,14 +125,14 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, 
     1 gap crossing of contact G[event_index], 2 reaction of act slot event_index reached 0,
     3 watched contact found inside the obstacle without a resolvable crossing (at the step start).
     """
-    n2 = y0.size
+    ns = state_size(n2)
     n = int(p[0])
-    Kst = np.zeros((16, n2))
-    F = np.zeros((7, n2))
-    ytmp = np.empty(n2)
-    ynew = np.empty(n2)
-    ys = np.empty(n2)
-    tmp = np.empty(n2)
+    Kst = np.zeros((16, ns))
+    F = np.zeros((7, ns))
+    ytmp = np.empty(ns)
+    ynew = np.empty(ns)
+    ys = np.empty(ns)
+    tmp = np.empty(ns)
     J = np.empty(n)
     m_act = act.size
     lam = np.zeros(max(m_act, 1))
@@ -142,7 +145,7 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, 
     t = t0
     y = y0.copy()
     # the field through ``stages`` only (stage 0 is f(t, y)), so the kernels are compiled once
-    stages(0, 1, t, y, 0.0, Kst, ytmp, ytmp, A, C, p, work, G, act, beta, lam)
+    stages(0, 1, t, y, 0.0, Kst, ytmp, ytmp, C, p, work, G, act, beta, lam, n2)
     nfev = 1
     if G is not None:
         for w in range(nw):
@@ -150,15 +153,16 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, 
     h = h0
     if h <= 0.0:
         h_, d1 = start_step_trial(y, Kst[0], rtol, atol)
-        for i in range(n2):
+        for i in range(ns):
             ytmp[i] = y[i] + h_ * Kst[0, i]
-        stages(0, 1, t + h_, ytmp, 0.0, F, ys, ys, A, C, p, work, G, act, beta, lam)  # F[0]: scratch
+        stages(0, 1, t + h_, ytmp, 0.0, F, ys, ys, C, p, work, G, act, beta, lam, n2)  # F[0]: scratch
         nfev += 1
         h = start_step(y, Kst[0], F[0], h_, d1, rtol, atol)
     n_eval = t_eval.size
     while i_out < n_eval and t_eval[i_out] <= t0:
         if t_eval[i_out] == t0:
-            copy_into(out[i_out], y)
+            for i in range(ns):
+                out[i_out, i] = y[i]
         i_out += 1
     steps = 0
     fac = 1.0
@@ -174,9 +178,14 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, 
             h = t1 - t
             last = True
         while True:
-            stages(1, N_STAGES + 1, t, y, h, Kst, ynew, ytmp, A, C, p, work, G, act, beta, lam)  # the step
+            # the step; the free field calls its stages directly: the inlined ``stages`` would
+            # take a reference to each of its array arguments per call (two atomic operations each)
+            if G is None and work is None:
+                free_stages(1, N_STAGES + 1, t, y, h, Kst, ynew, ytmp, C, p, n2)
+            else:
+                stages(1, N_STAGES + 1, t, y, h, Kst, ynew, ytmp, C, p, work, G, act, beta, lam, n2)
             nfev += N_STAGES
-            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, E3, E5)
+            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, 0, n2)
             fac = step_factor(err)
             if err < 1.0:
                 break
@@ -201,7 +210,7 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, 
                 if lam_end[q] < 0.0:
                     need = True
             if need:
-                _dense(t, h, y, ynew, Kst, F, ytmp, A, C, D, p, work, G, act, beta, lam)
+                _dense(t, h, y, ynew, Kst, F, ytmp, C, p, work, G, act, beta, lam, n2)
                 nfev += 3
                 dense_done = True
                 best_th = 2.0
@@ -233,9 +242,9 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, 
                         t_ev = t
                         copy_into(ys, y)
                     else:
-                        eval_dense(F, y, best_th, ys)
+                        eval_dense(F, y, best_th, ys, n2)
                     while i_out < n_eval and t_eval[i_out] <= t_ev:
-                        eval_dense(F, y, (t_eval[i_out] - t) / h, out[i_out])
+                        eval_dense_row(F, y, (t_eval[i_out] - t) / h, out, i_out, n2)
                         i_out += 1
                     return ys.copy(), t_ev, h, i_out, nfev, 0, best_idx, best_kind
             for w in range(nw):
@@ -245,14 +254,18 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, A, 
                 gd0[w] = gd1[w]
         if i_out < n_eval and t_eval[i_out] <= t_new:
             if not dense_done:
-                _dense(t, h, y, ynew, Kst, F, ytmp, A, C, D, p, work, G, act, beta, lam)
+                if G is None and work is None:  # the free field: no inlined ``stages`` (see the step)
+                    free_stages(N_STAGES + 1, 16, t, y, h, Kst, ytmp, ytmp, C, p, n2)
+                    dense_coefficients(h, y, ynew, Kst, F, n2)
+                else:
+                    _dense(t, h, y, ynew, Kst, F, ytmp, C, p, work, G, act, beta, lam, n2)
                 nfev += 3
             while i_out < n_eval and t_eval[i_out] <= t_new:
-                eval_dense(F, y, (t_eval[i_out] - t) / h, out[i_out])
+                eval_dense_row(F, y, (t_eval[i_out] - t) / h, out, i_out, n2)
                 i_out += 1
         h_used = h
         t = t_new
         copy_into(y, ynew)
-        copy_into(Kst[0], Kst[N_STAGES])
+        copy_row(Kst, 0, N_STAGES, n2)
         h = h_used * fac
     return y, t, h, i_out, nfev, 0, -1, 0

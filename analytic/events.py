@@ -152,9 +152,8 @@ def integrate_events(
             armed = np.array([ch.gjd(k, y)[0] > s.arm_tol for k in watch], dtype=np.bool_)
             act = np.array(active, dtype=np.int64)
             y_new, t_ev, h_next, i_out, nf, status, idx, kind = event_segment(
-                t, float(b), y, h, rtol, atol, t_eval, out, i_out, max_steps, dop853.A, dop853.C,
-                dop853.E3, dop853.E5, dop853.D, p, work, G, watch, armed, act, s.baumgarte_per_s, s.arm_tol,
-                s.pen_tol, s.xtol_s,
+                t, float(b), y, h, rtol, atol, t_eval, out, i_out, max_steps, dop853.C, p, work, G, watch, armed,
+                act, s.baumgarte_per_s, s.arm_tol, s.pen_tol, s.xtol_s, dop853.state_token(y.size),
             )
             nfev += nf
             if status != 0:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 from .chain import Array
-from .dop853 import A, C, D, E3, E5
+from .dop853 import C, state_token
 from .event_location import event_segment
 from .dynamics import ChainModel, base_size, kernel_work
 
@@ -35,12 +35,12 @@ class IntegrationError(RuntimeError):
 
 
 @nb.njit(cache=True)
-def _segments(cuts, taus, y0, rtol, atol, t_eval, out, max_steps, A, C, E3, E5, D, p, work, i_tau):
+def _segments(cuts, taus, y0, rtol, atol, t_eval, out, max_steps, C, p, work, i_tau, n2):
     """All smooth segments [cuts_k, cuts_k+1] with link-1 torque taus_k, in one compiled call.
 
     Each segment is ``event_segment`` with no contacts (G None: its event checks are not
     compiled): the free field. Returns (y_end, i_out, n_fev, status, failed segment or -1);
-    the step size is carried across a switch."""
+    the step size is carried across a switch; n2: the state's ``dop853.state_token``."""
     watch = np.zeros(0, dtype=np.int64)
     armed = np.zeros(0, dtype=np.bool_)
     act = np.zeros(0, dtype=np.int64)
@@ -55,8 +55,7 @@ def _segments(cuts, taus, y0, rtol, atol, t_eval, out, max_steps, A, C, E3, E5, 
             continue
         p[i_tau] = taus[k]
         y, _, h, i_out, nf, status, _, _ = event_segment(a, b, y, h, rtol, atol, t_eval, out, i_out, max_steps,
-                                                         A, C, E3, E5, D, p, work, None, watch, armed, act, 0.0, 0.0,
-                                                         0.0, 0.0)
+                                                         C, p, work, None, watch, armed, act, 0.0, 0.0, 0.0, 0.0, n2)
         nfev += nf
         if status != 0:
             return y, i_out, nfev, status, k
@@ -118,7 +117,7 @@ def integrate(
     p = model.packed(0.0)
     i_tau = base_size(model.n_links) - 4  # the tau_const slot of p
     _, i_out, nfev, status, k = _segments(cuts, taus, x0, rtol, atol, t_eval, out, max_steps,
-                                          A, C, E3, E5, D, p, kernel_work(p), i_tau)
+                                          C, p, kernel_work(p), i_tau, state_token(x0.size))
     if status != 0:
         why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
         raise IntegrationError(f"integration failed at t = {cuts[k]:.6g}..{cuts[k + 1]:.6g} s: {why}",

@@ -48,8 +48,8 @@ import numpy as np
 
 from ._unrolled import rhs_into
 from .chain import Array
-from .dop853 import (A, C, D, E3, E5, N_STAGES, copy_into, dense_coefficients, error_norm, eval_dense, stage_sum,
-                     start_step, start_step_trial, step_factor)
+from ._dop853_steps import dense_coefficients, error_norm, stage_sum
+from .dop853 import C, N_STAGES, copy_into, copy_row, eval_dense_row, start_step, start_step_trial, step_factor
 from .dynamics import (ChainModel, base_size, force_jacobian, kernel_work, smooth_effects,
                        work_size)
 from .integrate import IntegrationError
@@ -197,10 +197,10 @@ def _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf):
     """Stages s0 <= s < s1 of a DOP853 step of the augmented system (stage 12 into ynew)."""
     for s in range(s0, s1):
         if s == N_STAGES:
-            stage_sum(Kst, A, s, y, h, ynew)
+            stage_sum(Kst, s, y, h, ynew, y.size)
             sensitivity_field(t + h, ynew, Kst[s], p, fx, V, m_p, rows, buf)
         else:
-            stage_sum(Kst, A, s, y, h, ytmp)
+            stage_sum(Kst, s, y, h, ytmp, y.size)
             sensitivity_field(t + C[s] * h, ytmp, Kst[s], p, fx, V, m_p, rows, buf)
 
 
@@ -245,10 +245,9 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
         while True:
             _stages(1, N_STAGES + 1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf)
             nfev += N_STAGES
-            err, finite = error_norm(Kst[:, :ns], y[:ns], ynew[:ns], h, rtol, atol, E3, E5)
+            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, 0, ns)
             if N > ns:  # the sensitivities at SENSITIVITY_RTOL_FACTOR x rtol, the state's atol
-                err_s, finite_s = error_norm(Kst[:, ns:], y[ns:], ynew[ns:], h, SENSITIVITY_RTOL_FACTOR * rtol,
-                                             atol, E3, E5)
+                err_s, finite_s = error_norm(Kst, y, ynew, h, SENSITIVITY_RTOL_FACTOR * rtol, atol, ns, N)
                 err = max(err, err_s)
                 finite = finite and finite_s
             fac = step_factor(err)
@@ -262,14 +261,14 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
         if i_out < n_eval and t_eval[i_out] <= t_new:
             _stages(N_STAGES + 1, 16, t, y, h, Kst, ytmp, ytmp, p, fx, V, m_p, rows, buf)
             nfev += 3
-            dense_coefficients(h, y, ynew, Kst, F, D)
+            dense_coefficients(h, y, ynew, Kst, F, N)
             while i_out < n_eval and t_eval[i_out] <= t_new:
-                eval_dense(F, y, (t_eval[i_out] - t) / h, out[i_out])
+                eval_dense_row(F, y, (t_eval[i_out] - t) / h, out, i_out, N)
                 i_out += 1
         h_used = h
         t = t_new
         copy_into(y, ynew)
-        copy_into(Kst[0], Kst[N_STAGES])
+        copy_row(Kst, 0, N_STAGES, N)
         h = h_used * fac
     return h, i_out, nfev, 0
 

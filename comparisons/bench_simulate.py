@@ -16,9 +16,12 @@ Peers, each skipped with a line on stderr where its package is absent: numbalsod
 and LSODA on our own kernel as a cfunc (``simulate_peers``), MuJoCo's RK4 with eq. 3 in a
 compiled passive callback, its mass matrix checked against the closed form
 (``mujoco_peer``; its "tolerance" is the largest step [s]). The integrator's limit is its
-RHS calls x the cost of one kernel call in a compiled loop (``rhs_ns``), measured here:
+RHS calls x the cost of one kernel call in a compiled loop, measured here, calls chained as a
+Runge-Kutta step's stages are (``rhs_ns``: each argument waits for the previous derivative)
+and, beside it, independent calls (``rhs_ns_independent``, throughput):
 
     limit_ratio = t(analytic) / (rhs_calls * rhs_ns)
+    limit_ratio_independent = t(analytic) / (rhs_calls * rhs_ns_independent)
 
     python comparisons/bench_simulate.py [--json] [--target 1e-6]
 """
@@ -153,6 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     tol = res["analytic"]["tolerance"]
     run = integrate(m, x0, te, rtol=tol, atol=tol * 1e-2)
     ns = rhs_ns(m, run.x)
+    ns_ind = rhs_ns(m, run.x, chained=False)
     limit_s = run.n_fev * ns * 1e-9
     span = float(te[-1] - te[0])
     out = {
@@ -169,7 +173,9 @@ def main(argv: list[str] | None = None) -> int:
         "peers": peers,
         "rhs_calls": int(run.n_fev),
         "rhs_ns": ns,
+        "rhs_ns_independent": ns_ind,
         "limit_ratio": res["analytic"]["seconds"] / limit_s,
+        "limit_ratio_independent": res["analytic"]["seconds"] / (run.n_fev * ns_ind * 1e-9),
     }
     if args.json:
         print(json.dumps(out, indent=2))
@@ -183,8 +189,9 @@ def main(argv: list[str] | None = None) -> int:
                   f"  max err {r['max_err_rad']:.2e} rad  ({r['ratio']:.2f} x analytic)")
         print(f"  analytic vs scipy: {out['analytic_speedup_vs_scipy']:.0f}x faster;"
               f" Exudyn: {out['exudyn_realtime_factor']:.0f}x real time")
-        print(f"  analytic: {out['rhs_calls']} RHS calls x {ns:.0f} ns = {limit_s * 1e3:.2f} ms limit;"
-              f" {out['limit_ratio']:.2f} x the limit")
+        print(f"  analytic: {out['rhs_calls']} RHS calls x {ns:.0f} ns (chained) = {limit_s * 1e3:.2f} ms limit;"
+              f" {out['limit_ratio']:.2f} x the limit ({out['limit_ratio_independent']:.2f} x against"
+              f" independent calls, {ns_ind:.0f} ns)")
     return 0
 
 

@@ -5,7 +5,11 @@
   stepper, so the ratio is the integrators' alone. Like ours and the scipy baseline, they
   restart at every jump of the square wave (one call per smooth segment).
 * The limit of our integrator: RHS calls (its ``n_fev``) x the cost of one call of the
-  kernel, measured by a compiled loop over states of the run (``rhs_ns``).
+  kernel the integrator calls (``analytic._unrolled.rhs_free``), measured by a compiled loop
+  over states of the run (``rhs_ns``), compiled without reference counting as the
+  integrator's stages are. Two costs: calls chained (each argument waits for the previous
+  output, as a Runge-Kutta stage waits for the one before: the limit of any explicit
+  Runge-Kutta loop) and independent calls (throughput, which no stage sequence reaches).
 
 numbalsoda is an optional benchmark dependency (``pip install numbalsoda``; it builds with a
 Fortran compiler): where it is absent, ``numbalsoda_makers`` returns the reason instead.
@@ -20,36 +24,50 @@ import numba as nb
 import numpy as np
 
 from analytic import ChainModel
-from analytic._unrolled import rhs_into
+from analytic._unrolled import rhs_free, rhs_into
 from analytic.dynamics import base_size, kernel_work
 
 Maker = Callable[[float], Callable[[], np.ndarray]]
 
 
-@nb.njit(cache=True)
-def _rhs_loop(xs, p, out, repeats):
-    """Call the free kernel repeats x len(xs) times (the states of a run); returns a checksum."""
+@nb.njit(cache=True, _nrt=False)
+def _rhs_loop(xs, p, out, y, repeats, chained):
+    """Call the free kernel repeats x len(xs) times on the states of a run. ``chained``: each
+    call's state is the run's next state plus 1e-300 x (the sum of the previous call's
+    output), so that a call cannot start before the previous one has finished, as in the
+    stages of a Runge-Kutta step; else the calls are independent (the processor overlaps
+    them). Returns a checksum."""
     acc = 0.0
+    n2 = xs.shape[1]
     for _ in range(repeats):
         for k in range(xs.shape[0]):
-            rhs_into(0.37 * k, xs[k], out, p, None)
-            acc += out[-1]
+            d = 0.0
+            if chained:
+                for i in range(n2):
+                    d += out[i]
+                d *= 1e-300
+            for i in range(n2):
+                y[i] = xs[k, i] + d
+            rhs_free(0.37 * k, y, out, p)
+            acc += out[n2 - 1]
     return acc
 
 
-def rhs_ns(model: ChainModel, states: np.ndarray, repeats: int = 10, rounds: int = 30) -> float:
+def rhs_ns(model: ChainModel, states: np.ndarray, chained: bool = True, repeats: int = 10, rounds: int = 30) -> float:
     """Cost of one call of the kernel [ns] (thread CPU time), best of ``rounds``, over
-    ``states`` (k, 2n) of a run."""
+    ``states`` (k, 2n) of a run: calls in a chain (``chained``, the cost a Runge-Kutta stage
+    sees: its argument needs the previous stage's derivative) or independent (throughput)."""
     p = model.packed(model.forcing.segment_value(0.0, 0.0))
     if kernel_work(p) is not None:
         raise ValueError("rhs_ns measures the kernel without effects")
     xs = np.ascontiguousarray(states, dtype=float)
-    out = np.empty(xs.shape[1])
-    _rhs_loop(xs[:2], p, out, 1)  # compile
+    out = np.zeros(xs.shape[1])
+    y = np.empty(xs.shape[1])
+    _rhs_loop(xs[:2], p, out, y, 1, chained)  # compile
     best = np.inf
     for _ in range(rounds):
         t0 = time.thread_time()
-        _rhs_loop(xs, p, out, repeats)
+        _rhs_loop(xs, p, out, y, repeats, chained)
         best = min(best, time.thread_time() - t0)
     return best / (repeats * xs.shape[0]) * 1e9
 

@@ -7,7 +7,8 @@ import pytest
 
 from analytic import ChainModel, SquareWave, SwitchedForcing, integrate
 from analytic.dynamics import Effects, base_size, kernel_work
-from analytic.integrate import A, C, D, E3, E5, _segments
+from analytic.dop853 import C, state_token
+from analytic.integrate import _segments
 from analytic.sensitivity import integrate_sensitivity
 from tests.conftest import c1_lumped, c1_model
 
@@ -22,8 +23,8 @@ def _run(model: ChainModel, p: np.ndarray, x0: np.ndarray) -> np.ndarray:
     cuts, taus = model.forcing.segments(float(T[0]), float(T[-1]))
     out = np.full((T.size, x0.size), np.nan)
     pv = p.copy()
-    _segments(cuts, taus, x0, TIGHT["rtol"], TIGHT["atol"], T, out, 10**7, A, C, E3, E5, D, pv, kernel_work(pv),
-              base_size(model.n_links) - 4)
+    _segments(cuts, taus, x0, TIGHT["rtol"], TIGHT["atol"], T, out, 10**7, C, pv, kernel_work(pv),
+              base_size(model.n_links) - 4, state_token(x0.size))
     return out
 
 

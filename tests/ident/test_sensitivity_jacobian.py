@@ -73,14 +73,18 @@ def test_models_the_equations_do_not_cover_fall_back(problem_parts) -> None:
 
 def test_window_state_fit_same_with_either_jacobian(problem_parts) -> None:
     """The state-only window fit reaches the state of the forward-difference fit (within the
-    latter's differencing error) at no higher a cost."""
+    latter's differencing error) at no higher a cost. The reference differences runs at rtol
+    1e-11: at the fit's own 1e-9, scipy's step of 1.5e-8 meets the integrator's noise (the
+    step sequence changes with the perturbation) and the difference fit stops where that noise
+    leaves it, 2e-3 from the optimum for one bit of atol."""
     structure, runs = problem_parts
     run = runs[1]
     values = structure.values()
     model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
     guess = run.x0[:6] + np.array([0.01, -0.01, 0.02, 0.05, -0.05, 0.1])
     xs = fit_initial_state(model, run.t, run.psi, guess, structure.sensor_offset(values), 1.0)
-    xf = fit_initial_state(model, run.t, run.psi, guess, structure.sensor_offset(values), 1.0, jacobian="fd")
+    xf = fit_initial_state(model, run.t, run.psi, guess, structure.sensor_offset(values), 1.0, jacobian="fd",
+                           rtol=1e-11, atol=1e-13)
     assert np.abs(xs - guess).max() > 1e-3  # the fit moved
     np.testing.assert_allclose(xs, xf, atol=1e-5)
     k = int(np.searchsorted(run.t, run.t[0] + 1.0, side="right"))

@@ -1,0 +1,98 @@
+"""Generator of ``analytic/_dop853_steps.py``: DOP853's arithmetic with its tableau written in.
+
+A step of Dormand-Prince 8(5,3) on a state of n2 components is, besides its 12 field
+evaluations (15 with the dense output),
+
+    Y_s   = y + h sum_{j<s} A_sj K_j                      (the stage sums, s = 1 .. 15)
+    e5    = sum_j E5_j K_j,   e3 = sum_j E3_j K_j         (the error estimators)
+    F_3+r = h sum_j D_rj K_j                              (dense output, r = 0 .. 3)
+
+82 of the 120 coefficients A_sj (j < s) are non-zero, 8 of 13 in E3 and E5, 48 of 64 in D.
+Beside a ~70 ns field of the triple pendulum these sums are a large part of a step: on
+``comparisons/bench_simulate.py``'s case (29 767 field calls), in a stand-alone copy of the
+stepping loop, 3.23 ms with the coefficients read from arrays, 2.76 ms with the non-zero
+ones as literals, 2.39 ms with fused multiply-adds on top (``fastmath={"contract"}``, no
+reassociation), and 2.86 ms for the last when the state's size is not known at compile
+time (``n2`` is then a ``dop853.state_token``). The coefficients are scipy's
+(``analytic.dop853`` takes them at import; a test checks every literal against them to the
+bit). The functions allocate nothing and are compiled without reference counting
+(``_nrt=False``: an array argument of a compiled call otherwise costs two atomic operations).
+
+Regenerate with ``python -m analytic.codegen`` (it writes this module's output too).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+MODULE_PATH = Path(__file__).with_name("_dop853_steps.py")
+#: numba options of every generated function
+JIT = 'cache=True, error_model="numpy", _nrt=False, fastmath={"contract"}'
+#: the stage sums are inlined into the stages' loops (a call per stage costs ~5 % of a step)
+JIT_INLINE = JIT + ', inline="always"'
+
+
+def _dot(row: np.ndarray, k: str = "K") -> str:
+    """sum_j row[j] K[j, i] over the non-zero row[j], the coefficients as exact literals."""
+    return " + ".join(f"{float(row[j])!r} * {k}[{j}, i]" for j in np.flatnonzero(row))
+
+
+def _stage_sum(A: np.ndarray) -> list[str]:
+    L = [f"@nb.njit({JIT_INLINE})", "def stage_sum(K, s, y, h, out, n2):",
+         '    """out[i] = y[i] + h sum_{j<s} A[s, j] K[j, i], i < n2 (an int or a ``state_token``): the argument of stage s (0 <= s <= 15;',
+         '    s = 0 is y itself, s = 12 the step\'s end, A[12] = B)."""',
+         "    if s == 0:", "        for i in range(state_size(n2)):", "            out[i] = y[i]"]
+    for s in range(1, A.shape[0]):
+        L += [f"    elif s == {s}:", "        for i in range(state_size(n2)):",
+              f"            out[i] = y[i] + h * ({_dot(A[s])})"]
+    return L
+
+
+def _error_norm(E3: np.ndarray, E5: np.ndarray) -> list[str]:
+    return [f"@nb.njit({JIT})", "def error_norm(K, y, ynew, h, rtol, atol, i0, i1):",
+            '    """DOP853\'s error measure over the components i0 <= i < i1 (i1 an int or a ``state_token``;',
+            "    Hairer's 5th/3rd-order blend):",
+            "",
+            "        sc_i = atol + max(|y_i|, |ynew_i|) rtol,  err = h E5^2 / sqrt((E5^2 + 0.01 E3^2) (i1 - i0)),",
+            "",
+            "    E5^2 = sum_i (e5_i / sc_i)^2, E3^2 likewise; returns (err, finite): err < 1 accepts the",
+            '    step, err = inf if the new state is not finite."""',
+            "    e5n = 0.0", "    e3n = 0.0", "    finite = True", "    for i in range(i0, state_size(i1)):",
+            f"        e5 = {_dot(E5)}", f"        e3 = {_dot(E3)}",
+            "        sc = atol + max(abs(y[i]), abs(ynew[i])) * rtol", "        e5n += (e5 / sc) ** 2",
+            "        e3n += (e3 / sc) ** 2", "        if not np.isfinite(ynew[i]):", "            finite = False",
+            "    if not finite:", "        return np.inf, False", "    if e5n == 0.0 and e3n == 0.0:",
+            "        return 0.0, True", "    return h * e5n / np.sqrt((e5n + 0.01 * e3n) * (state_size(i1) - i0)), True"]
+
+
+def _dense(D: np.ndarray, n_stages: int) -> list[str]:
+    L = [f"@nb.njit({JIT})", "def dense_coefficients(h, y_old, y, K, F, n2):",
+         '    """The 7 x n2 interpolation coefficients F of a step from its 16 stages (Hairer\'s DOP853)."""',
+         "    for i in range(state_size(n2)):", "        dy = y[i] - y_old[i]", "        F[0, i] = dy", "        F[1, i] = h * K[0, i] - dy",
+         f"        F[2, i] = 2.0 * dy - h * (K[{n_stages}, i] + K[0, i])"]
+    L += [f"        F[{3 + r}, i] = h * ({_dot(D[r])})" for r in range(D.shape[0])]
+    return L
+
+
+def module_source() -> str:
+    """Source of analytic/_dop853_steps.py from the tableau of ``analytic.dop853``."""
+    try:
+        from .dop853 import A, D, E3, E5, N_STAGES
+    except ImportError:  # run as a script
+        from dop853 import A, D, E3, E5, N_STAGES  # type: ignore[no-redef]
+
+    head = ['"""DOP853\'s stage sums, error measure and dense-output coefficients, the tableau written in.',
+            "", "GENERATED by analytic.codegen_dop853 from scipy's DOP853 coefficients: do not edit, run",
+            '`python -m analytic.codegen`."""', "# fmt: off", "# ruff: noqa", "import numba as nb", "import numpy as np", "", "from .dop853 import state_size"]
+    blocks = [_stage_sum(A), _error_norm(E3, E5), _dense(D, N_STAGES)]
+    return "\n".join(head) + "".join("\n\n\n" + "\n".join(b) for b in blocks) + "\n"
+
+
+def main() -> None:
+    MODULE_PATH.write_text(module_source())
+
+
+if __name__ == "__main__":
+    main()
