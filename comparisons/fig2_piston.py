@@ -6,7 +6,10 @@ changes of the piston pin O3 per four-stroke cycle (720 deg of crank angle) afte
 cycle (``mbs_pendulum.analysis.piston_slap``). The figure is Fig. 2's picture: the pin's
 lateral position x_O3 against the crank angle psi1 over the last cycle, the side changes and
 impacts marked, with the cylinder pressure below. ``--sweep`` runs a grid of engine speeds and
-loads (imep) and draws where the count is six and where it is not. ``--json`` prints the numbers.
+loads (imep) and draws where the count is six and where it is not. ``--json`` prints the numbers,
+with the gas load also each slot point's passage from wall to wall about the firing TDC and
+the quasi-static sign changes of its wall force (``piston_side_force``; with a pin offset the
+piston rocks across: crown and skirt change walls at different crank angles).
 
     python comparisons/fig2_piston.py [--config piston] [--cycles 3] [--skip 1] [--json]
     python comparisons/fig2_piston.py --sweep [--rpm 1500 2500 3600] [--imep 3e5 9.4e5] --json
@@ -27,7 +30,9 @@ import numpy as np
 from mbs_pendulum.analysis.piston_slap import (
     SlapResult,
     at_operating_point,
+    quasi_static_sign_changes,
     run_slap,
+    wall_transfers,
     with_pin_offset,
     without_gas,
 )
@@ -57,6 +62,13 @@ def run_case(cfg, cycles: int, skip: int) -> tuple[SlapResult, dict]:
     t0 = time.perf_counter()
     res = run_slap(cfg, cycles=cycles, skip_cycles=skip)
     out = {"config": cfg.name, **operating_point(cfg), **res.summary(), "wall_s": time.perf_counter() - t0}
+    if cfg.model.loads is not None:
+        # the piston's passage from one wall to the other about the firing TDC, point by point,
+        # and the quasi-static wall forces' sign changes (ideal crank-slider, piston_side_force)
+        out["firing_tdc_wall_transfer_deg"] = {k: [round(a, 2) for a in v]
+                                               for k, v in wall_transfers(cfg, res, 330.0, 420.0).items()}
+        out["quasi_static_sign_change_deg"] = {k: [round(a, 2) for a in v]
+                                               for k, v in quasi_static_sign_changes(cfg).items()}
     return res, out
 
 

@@ -11,6 +11,11 @@ start-up cycles, and per revolution (half of it). The crank angles of the side c
 the cycle phase theta = (psi_1 + theta_0) mod 4 pi in degrees (0 the gas-exchange TDC, 360
 the firing TDC; theta_0 the gas law's firing offset, 0 without gas load).
 
+Point by point (``wall_transfers``): where the crown and the skirt leave one wall and reach
+the other; with a gudgeon-pin offset the gas moment about the pin rocks the piston across,
+the two at different crank angles, as the quasi-static wall forces of the ideal crank-slider
+say (``quasi_static_sign_changes``, ``piston_side_force``).
+
 Impact velocities are the normal velocities before the impact |v_n-| [m/s] of the slots'
 contacts (the crown's or skirt's lateral velocity into the wall).
 """
@@ -64,6 +69,8 @@ class SlapResult:
     t: np.ndarray = field(repr=False, default_factory=lambda: np.empty(0))
     theta: np.ndarray = field(repr=False, default_factory=lambda: np.empty(0))
     x_pin: np.ndarray = field(repr=False, default_factory=lambda: np.empty(0))
+    #: the absolute angles of the samples [rad], shape (samples, n)
+    psi: np.ndarray = field(repr=False, default_factory=lambda: np.empty((0, 0)))
     change_index: list[int] = field(repr=False, default_factory=list)
     log: EventLog | None = field(repr=False, default=None)
     counted_from: float = 0.0
@@ -171,8 +178,68 @@ def _result(cfg: Any, traj: Trajectory, log: EventLog, t: np.ndarray, clearance:
         restitution=e[0] if len(e) == 1 else e,
         crank_speed_rpm=(float(traj.omega[0, 0] * rpm), float(traj.omega[-1, 0] * rpm)),
         crank_speed_range_rpm=(float(np.min(w_rpm)), float(np.max(w_rpm))), completed=completed,
-        t=t, theta=theta, x_pin=x_pin, change_index=idx, log=log, counted_from=start,
+        t=t, theta=theta, x_pin=x_pin, psi=traj.psi, change_index=idx, log=log, counted_from=start,
     )
+
+
+def slot_points_m(cfg: Any) -> dict[str, float]:
+    """The distance [m] from the pin O3 along the piston (towards the head) of each slot's
+    point, by slot name (``crown`` > 0, ``skirt`` < 0 in the preset)."""
+    return {c.name.split(":")[0]: float(c.r[2]) for c in _slots(cfg)}
+
+
+def slot_point_x(cfg: Any, res: SlapResult) -> dict[str, np.ndarray]:
+    """x [m] of each slot's point of the piston from the slots' axis at the samples of ``res``."""
+    lengths = cfg.physical.length_m
+    return {name: point_position(lengths, 3, z, res.psi)[:, 0] - slot_axis_x(cfg)
+            for name, z in slot_points_m(cfg).items()}
+
+
+def quasi_static_sign_changes(cfg: Any, lo_deg: float = 300.0, hi_deg: float = 420.0) -> dict[str, list[float]]:
+    """Crank angles [deg] in [lo_deg, hi_deg) where the quasi-static wall force of each slot's
+    point changes sign (``piston_side_force``: the ideal crank-slider at the initial crank
+    speed, the config's gas law and pin offset); the piston's slots must be two (crown, skirt)."""
+    from .piston_side_force import sign_changes, side_forces
+
+    pts = slot_points_m(cfg)
+    if len(pts) != 2:
+        raise ValueError(f"{cfg.name}: the quasi-static forces need two slots on the piston")
+    (crown, z_c), (skirt, z_s) = sorted(pts.items(), key=lambda kv: -kv[1])  # z_c > z_s: crown first
+    law = cfg.model.loads
+    delta = 0.0 if law is None else law.pin_offset_m
+    w = float(cfg.x0[cfg.n_links])
+
+    def force(which: str):
+        return lambda p: getattr(side_forces(cfg.physical, law, w, p, z_c, z_s, delta), which)
+
+    lo, hi = math.radians(lo_deg), math.radians(hi_deg)
+    return {crown: [math.degrees(z) for z in sign_changes(force("crown_n"), lo, hi)],
+            skirt: [math.degrees(z) for z in sign_changes(force("skirt_n"), lo, hi)]}
+
+
+def wall_transfers(cfg: Any, res: SlapResult, lo_deg: float, hi_deg: float,
+                   tol: float = 0.01) -> dict[str, tuple[float, float]]:
+    """For each slot's point, (the crank angle where it leaves the wall it is on, where it
+    reaches the other) [deg of the cycle phase] in the first stretch of the counted cycles with
+    lo_deg <= theta < hi_deg: on a wall means within ``tol`` c of it (c the clearance);
+    nan where it does not leave, or does not reach the other wall, in that stretch."""
+    c = slot_clearance(cfg)
+    th = np.degrees(res.theta)
+    inside = (res.t >= res.counted_from) & (th >= lo_deg) & (th < hi_deg)
+    idx = np.nonzero(inside)[0]
+    if idx.size == 0:
+        raise ValueError(f"no counted samples in [{lo_deg}, {hi_deg}) deg")
+    gaps = np.nonzero(np.diff(idx) > 1)[0]
+    idx = idx[: gaps[0] + 1] if gaps.size else idx
+    out = {}
+    for name, x in slot_point_x(cfg, res).items():
+        x = x[idx]
+        wall = math.copysign(c, x[0])
+        off = np.nonzero(np.abs(x - wall) > tol * c)[0]
+        on = np.nonzero(np.abs(x + wall) <= tol * c)[0]
+        out[name] = (float(th[idx][off[0]]) if off.size else math.nan,
+                     float(th[idx][on[0]]) if on.size else math.nan)
+    return out
 
 
 def at_operating_point(cfg: Any, rpm: float | None = None, imep_pa: float | None = None) -> Any:

@@ -8,11 +8,15 @@ import numpy as np
 import pytest
 
 from analytic.events import EventSettings
+from analytic.gas_load import FOUR_PI
 from mbs_pendulum.analysis.piston_slap import (
     at_operating_point,
+    quasi_static_sign_changes,
     run_slap,
     side_changes,
     slot_axis_x,
+    slot_points_m,
+    wall_transfers,
     with_pin_offset,
     without_gas,
 )
@@ -94,20 +98,62 @@ def test_loads_block_errors_name_the_field() -> None:
     assert ei.value.field == "loads.gas"
 
 
-@pytest.mark.xfail(strict=True, reason="on a fresh compile both offsets move the firing side change later "
-                   "(375.9 / 383.8 deg vs 367.5): the offset's geometry is under investigation (issue 14)")
-def test_pin_offset_moves_the_firing_side_change(slap) -> None:
-    """A gudgeon-pin offset of 1 mm towards the wall the piston bears on in the power stroke
-    (-x here) makes the side change at the firing TDC earlier and the slap softer; the other
-    way, later and harder (measured 365.2 / 367.5 / 369.8 deg, 0.460 / 0.475 / 0.487 m/s)."""
-    runs = {d: run_slap(with_pin_offset("piston", d), cycles=3, skip_cycles=1) for d in (-1e-3, 1e-3)}
-    assert slot_axis_x(with_pin_offset("piston", -1e-3)) == pytest.approx(-1e-3, abs=1e-15)
-    firing = {d: [a for a in r.side_change_crank_angles_deg if 360.0 < a < 380.0][0] for d, r in runs.items()}
-    ref = [a for a in slap.side_change_crank_angles_deg if 360.0 < a < 380.0][0]
-    assert all(r.side_changes_per_cycle == 6.0 for r in runs.values())
-    assert firing[-1e-3] < ref - 1.0 and firing[1e-3] > ref + 1.0
-    v = {d: max(r.impact_velocities_mps) for d, r in runs.items()}
-    assert v[-1e-3] < max(slap.impact_velocities_mps) < v[1e-3]
+def _firing_side_change(res) -> float:
+    return [a for a in res.side_change_crank_angles_deg if 360.0 < a < 400.0][0]
+
+
+def _first_impact_on_the_major_thrust_wall(cfg, res) -> tuple[float, float]:
+    """(cycle phase [deg], |v_n-| [m/s]) of the first impact on the -x wall (the contact whose
+    normal points to +x) after 330 deg of the first counted cycle."""
+    walls = {c.name for c in cfg.limiters if c.kind == "slot" and c.normal[0] > 0.0}
+    turned = np.unwrap(res.theta, period=FOUR_PI)
+    for ev in res.log.impacts:
+        if ev.t >= res.counted_from and ev.name in walls:
+            th = np.degrees(np.interp(ev.t, res.t, turned)) % 720.0
+            if 330.0 <= th < 420.0:
+                return float(th), float(abs(ev.vn_before))
+    raise AssertionError("no impact on the major-thrust wall near the firing TDC")
+
+
+def test_pin_offset_rocks_the_piston_across_as_the_quasi_static_forces_say(piston, slap) -> None:
+    """A gudgeon-pin offset delta = -+1 mm, checked against the quasi-static wall forces of the
+    ideal crank-slider (``piston_side_force``, independent of the chain's equations). The gas
+    moment delta F about the pin shares the side force unequally between crown and skirt:
+    towards the major-thrust wall (-x, delta < 0) the skirt changes walls 20 deg before the
+    firing TDC and the crown 9 deg after it; the other way the crown leads (at 350 deg) and the
+    skirt follows at 378 deg (no offset: both at 360). Each point leaves its wall 0-3 deg after
+    its force's sign change (measured 1.3-2.6 deg: the start of the traverse); the pin's side
+    change waits for the lagging point, later for both offsets (367.5 / 375.9 / 383.8 deg),
+    shifted as the lagging point's force (quasi-static 8.8 / 17.8 deg, measured 8.3 / 16.3).
+    The first slap on the major-thrust wall comes earlier and softer with the offset towards it
+    (352.7 deg, 0.32 m/s) than the other way (361.4 deg, 0.36 m/s) or without (367.9 deg, 0.47 m/s)."""
+    cases = {0.0: (piston, slap)}
+    for d in (-1e-3, 1e-3):
+        cfg = with_pin_offset("piston", d)
+        cases[d] = (cfg, run_slap(cfg, cycles=3, skip_cycles=1))
+    assert slot_axis_x(cases[-1e-3][0]) == pytest.approx(-1e-3, abs=1e-15)
+    quasi, moved = {}, {}
+    for d, (cfg, res) in cases.items():
+        assert res.side_changes_per_cycle == 6.0
+        assert slot_points_m(cfg) == {"crown": 0.015, "skirt": -0.020}
+        quasi[d] = quasi_static_sign_changes(cfg, 300.0, 420.0)
+        assert all(len(z) == 1 for z in quasi[d].values()), quasi[d]
+        moved[d] = wall_transfers(cfg, res, 330.0, 420.0)
+        for name in ("crown", "skirt"):
+            assert 0.0 < moved[d][name][0] - quasi[d][name][0] < 3.0, (d, name, moved[d], quasi[d])
+            assert moved[d][name][0] < moved[d][name][1]  # it reaches the other wall
+    q = {d: {k: float(v[0]) for k, v in z.items()} for d, z in quasi.items()}
+    assert q[0.0]["crown"] == pytest.approx(360.0, abs=0.01) and q[0.0]["skirt"] == pytest.approx(360.0, abs=0.01)
+    assert q[-1e-3]["skirt"] < 345.0 < 365.0 < q[-1e-3]["crown"]
+    assert q[1e-3]["crown"] < 355.0 < 375.0 < q[1e-3]["skirt"]
+    ref = _firing_side_change(slap)
+    firing = {d: _firing_side_change(cases[d][1]) for d in (-1e-3, 1e-3)}
+    assert ref < firing[-1e-3] < firing[1e-3]
+    for d, lagging in ((-1e-3, "crown"), (1e-3, "skirt")):
+        assert abs((firing[d] - ref) - (q[d][lagging] - 360.0)) < 2.0, (d, firing, ref, q[d])
+    slaps = {d: _first_impact_on_the_major_thrust_wall(*cases[d]) for d in cases}
+    assert slaps[-1e-3][0] < 360.0 < slaps[1e-3][0] < slaps[0.0][0]
+    assert slaps[-1e-3][1] < slaps[1e-3][1] < slaps[0.0][1]
 
 
 def test_pin_offset_needs_the_slots_on_the_pin_line() -> None:
