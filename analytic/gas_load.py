@@ -50,8 +50,14 @@ Indicated work of the cycle: W_i = closed integral p dV over 0 <= theta < 4 pi w
 crank-slider volume (``indicated_work``); it is affine in Q, so ``GasLoad.for_imep`` solves
 Q for an indicated mean effective pressure imep = W_i / V_d exactly.
 
+Recorded pressure (``table``, ``analytic.pressure_table``): instead of the law, p(theta)
+interpolated periodically in a table of the cycle phase, the same generalised forces; the
+indicated work is then the table's (no heat release or imep to set, no V_c needed).
+
 Block of the kernels' parameter vector (after the effects' block, ``analytic.dynamics``):
-``packed`` below, switched on by its first entry; ``generalised_forces`` is the kernels' term.
+``packed`` below, switched on by its first entry, then the n lengths, the scalars (the table's
+size K last, 0 for the law) and, with a table, its 2 K entries; ``generalised_forces`` is the
+kernels' term.
 """
 
 from __future__ import annotations
@@ -63,18 +69,20 @@ import numba as nb
 import numpy as np
 
 from .chain import Array
+from .pressure_table import PressureTable, table_pressure
 
 FOUR_PI = 4.0 * math.pi
 
 # offsets in the block (after the switch and the n link lengths)
 (_A, _VC, _VBDC, _SMAX, _N, _PIN, _PEX, _PCC, _WA, _WM1, _THS, _DTH, _DPC, _TH0, _EVO, _BD, _OVL, _TLOAD,
- _OFF) = range(19)
-N_SCALARS = 19
+ _OFF, _NTAB) = range(20)
+N_SCALARS = 20
 
 
-def block_size(n: int) -> int:
-    """Length of the gas load's block of p for n links (switch, n lengths, the scalars)."""
-    return 1 + n + N_SCALARS
+def block_size(n: int, table_size: int = 0) -> int:
+    """Length of the gas load's block of p for n links (switch, n lengths, the scalars, the
+    table's 2 K entries)."""
+    return 1 + n + N_SCALARS + 2 * table_size
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -131,8 +139,12 @@ def generalised_forces(x, p, o, n, out, k):
     if n > 2:  # the piston's axis is the pin line shifted by -delta across link 3
         s += off * np.sin(x[2])
     A = p[os_ + _A]
-    V = p[os_ + _VC] + A * (p[os_ + _SMAX] - s)
-    pr = cylinder_pressure(x[0] + p[os_ + _TH0], V, p, os_)
+    kt = int(p[os_ + _NTAB])
+    if kt > 0:  # a recorded p(theta)
+        pr = table_pressure(x[0] + p[os_ + _TH0], p, os_ + N_SCALARS, kt)
+    else:
+        V = p[os_ + _VC] + A * (p[os_ + _SMAX] - s)
+        pr = cylinder_pressure(x[0] + p[os_ + _TH0], V, p, os_)
     F = (pr - p[os_ + _PCC]) * A
     for i in range(n):
         out[k + i] = F * p[ol + i] * np.sin(x[i])
@@ -153,11 +165,13 @@ class GasLoad:
     Wiebe ``wiebe_a`` a, ``wiebe_m`` m, ``combustion_start_rad`` theta_s (relative to the
     firing TDC, negative before it), ``combustion_duration_rad``, ``heat_release_j`` Q.
     ``firing_offset_rad`` theta_0; ``load_torque_nm`` T_load on the crank; ``pin_offset_m``
-    delta, the gudgeon pin's offset from the piston's axis (module docstring).
+    delta, the gudgeon pin's offset from the piston's axis (module docstring). ``table``: a
+    recorded p(theta) in place of the law (the closed cycle's and gas exchange's fields are
+    then unused; ``compression_ratio`` may be None, the volume is then undefined).
     """
 
     bore_m: float
-    compression_ratio: float
+    compression_ratio: float | None
     crank_m: float
     rod_m: float
     heat_release_j: float
@@ -175,14 +189,18 @@ class GasLoad:
     firing_offset_rad: float = 0.0
     load_torque_nm: float = 0.0
     pin_offset_m: float = 0.0
+    table: PressureTable | None = None
 
     def __post_init__(self) -> None:
-        for name in ("bore_m", "compression_ratio", "crank_m", "rod_m", "intake_pa", "exhaust_pa",
+        if self.compression_ratio is None and self.table is None:
+            raise ValueError("gas load: compression_ratio is needed without a pressure table")
+        for name in ("bore_m", "crank_m", "rod_m", "intake_pa", "exhaust_pa",
                      "polytropic_exponent", "wiebe_a", "combustion_duration_rad", "blowdown_rad"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f"gas load: {name} must be positive, got {v!r}")
-        if self.compression_ratio <= 1.0:
+        if self.compression_ratio is not None and not (math.isfinite(self.compression_ratio)
+                                                       and self.compression_ratio > 1.0):
             raise ValueError(f"gas load: compression_ratio must exceed 1, got {self.compression_ratio!r}")
         if self.rod_m <= self.crank_m + abs(self.pin_offset_m):
             raise ValueError("gas load: the rod must be longer than the crank (and the pin offset)")
@@ -212,6 +230,9 @@ class GasLoad:
 
     @property
     def clearance_volume_m3(self) -> float:
+        """V_c = V_d / (r_c - 1) [m^3]."""
+        if self.compression_ratio is None:
+            raise ValueError("gas load: no compression ratio (a pressure table without one): no volume")
         return self.displacement_m3 / (self.compression_ratio - 1.0)
 
     def _s(self, psi1: Array) -> Array:
@@ -237,7 +258,7 @@ class GasLoad:
             raise ValueError("the gas load needs a crank and a connecting rod (n >= 2)")
         lengths = np.zeros(n)
         lengths[:2] = self.crank_m, self.rod_m
-        vc = self.clearance_volume_m3
+        vc = 1.0 if self.compression_ratio is None else self.clearance_volume_m3  # unused with a table
         sc = np.zeros(N_SCALARS)
         sc[_A], sc[_VC], sc[_VBDC] = self.area_m2, vc, vc + self.displacement_m3
         sc[_SMAX], sc[_N] = self._s_range[0], self.polytropic_exponent
@@ -247,19 +268,26 @@ class GasLoad:
         sc[_DPC] = (self.polytropic_exponent - 1.0) * self.heat_release_j / vc
         sc[_TH0], sc[_EVO], sc[_BD] = self.firing_offset_rad, self.exhaust_open_rad, self.blowdown_rad
         sc[_OVL], sc[_TLOAD], sc[_OFF] = self.overlap_rad, self.load_torque_nm, self.pin_offset_m
-        return np.concatenate([[1.0], lengths, sc])
+        if self.table is None:
+            return np.concatenate([[1.0], lengths, sc])
+        sc[_NTAB] = self.table.size
+        return np.concatenate([[1.0], lengths, sc, self.table.packed()])
 
     # --- the law on the ideal crank-slider
     def pressure(self, theta: Array, V: Array | None = None) -> Array:
         """p [Pa] at cycle phases theta [rad]; V [m^3] defaults to the ideal crank-slider's
-        volume at psi1 = theta - theta_0."""
+        volume at psi1 = theta - theta_0 (with a table: p(theta), V unused)."""
         theta = np.atleast_1d(np.asarray(theta, float))
+        if self.table is not None:
+            return self.table(theta)
         V = self.volume(theta - self.firing_offset_rad) if V is None else np.broadcast_to(V, theta.shape)
         blk = self.packed(2)
         return np.array([cylinder_pressure(float(t), float(v), blk, 3) for t, v in zip(theta, V)])
 
     def breakpoints(self) -> Array:
-        """Cycle phases [rad] where the law has a kink (for quadrature)."""
+        """Cycle phases [rad] where the law has a kink (for quadrature): a table's nodes."""
+        if self.table is not None:
+            return self.table.breakpoints()
         h = 0.5 * self.overlap_rad
         pts = [0.0, h, math.pi, 2 * math.pi, 2 * math.pi + self.combustion_start_rad,
                2 * math.pi + self.combustion_start_rad + self.combustion_duration_rad,
@@ -269,7 +297,10 @@ class GasLoad:
     def indicated_work(self, pieces: int = 16, order: int = 24) -> float:
         """W_i [J]: the closed integral of p dV over one cycle (0 <= theta < 4 pi), ideal
         crank-slider, Gauss-Legendre of ``order`` on ``pieces`` sub-intervals between the
-        law's kinks (converged to ~1e-12 relative)."""
+        law's kinks (converged to ~1e-12 relative); with a table on one piece between nodes
+        (p linear there, dV/dpsi smooth)."""
+        if self.table is not None:
+            pieces = 1
         xg, wg = np.polynomial.legendre.leggauss(order)
         bp = self.breakpoints()
         total = 0.0
@@ -290,6 +321,8 @@ class GasLoad:
 
     def for_imep(self, imep_pa: float) -> GasLoad:
         """The same law with the heat release Q that gives ``imep_pa`` (W_i is affine in Q)."""
+        if self.table is not None:
+            raise ValueError("gas load: a recorded pressure table fixes the indicated work: no imep to set")
         w0 = replace(self, heat_release_j=0.0).indicated_work()
         w1 = replace(self, heat_release_j=1.0).indicated_work() - w0
         if not (math.isfinite(w1) and w1 > 0.0):

@@ -52,8 +52,9 @@ def operating_point(cfg) -> dict:
     if law is None:
         return {"crank_speed_rpm_initial": rpm, "gas_load": False}
     p_max, th = law.peak_pressure()
-    return {"crank_speed_rpm_initial": rpm, "gas_load": True, "pin_offset_m": law.pin_offset_m, "imep_pa": law.imep_pa,
-            "heat_release_j": law.heat_release_j, "peak_pressure_pa": p_max,
+    return {"crank_speed_rpm_initial": rpm, "gas_load": True, "pressure": "law" if law.table is None else "table",
+            "pin_offset_m": law.pin_offset_m, "imep_pa": law.imep_pa,
+            "heat_release_j": law.heat_release_j if law.table is None else None, "peak_pressure_pa": p_max,
             "peak_pressure_crank_angle_deg": float(np.degrees(th)), "load_torque_nm": law.load_torque_nm,
             "indicated_work_j": law.indicated_work()}
 
@@ -191,6 +192,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-plot", action="store_true")
     a = ap.parse_args(argv)
     cfg = with_pin_offset(a.config, 1e-3 * a.pin_offset_mm) if a.pin_offset_mm else load_config(a.config)
+    if a.sweep and cfg.model.loads is not None and cfg.model.loads.table is not None:
+        ap.error("--sweep varies the pressure law's load (imep): a pressure_table fixes it")
     res, out = run_case(cfg, a.cycles, a.skip)
     if not a.no_plot:
         OUT.mkdir(exist_ok=True)

@@ -226,7 +226,7 @@ def build_config(raw: Any, source: str | None = None, base: Path | None = None) 
             last = spec.chain.lumped.last_length_m if spec.chain.lumped is not None else None
             physical = physical_from_lumped(lumped, last)
         contacts = build_limiters(spec.limiters, physical, np.concatenate([psi, omega]), source)
-    loads = build_gas_load(spec.loads.gas, physical, spec.limiters, source) if spec.loads.gas is not None else None
+    loads = build_gas_load(spec.loads.gas, physical, spec.limiters, source, base) if spec.loads.gas is not None else None
     n_samples = int(round(samples)) + 1
     t_eval = sim.t_start_s + np.arange(n_samples) / sim.sample_rate_hz
     t_eval[-1] = min(t_eval[-1], sim.t_end_s)

@@ -23,6 +23,24 @@ loads:
     pin_offset_m: 0.0           # gudgeon-pin offset delta from the piston's axis [m]
 ```
 
+Or, instead of the law, a recorded pressure over the cycle (``config.pressure_table``: CSV
+with the header ``crank_angle_deg,pressure_bar`` or ``crank_angle_deg,pressure_pa``, the
+cycle phase 0-720 deg, 360 the firing TDC; read relative to the YAML file's folder):
+
+```yaml
+loads:
+  gas:
+    bore_m: 0.068
+    pressure_table: gx160_full_load.csv   # p(theta), interpolated linearly and periodically
+    crankcase_pa: 1.013e5
+    firing_offset_deg: 0.0
+    load_torque: balanced       # the table's indicated work / (4 pi)
+    pin_offset_m: 0.0
+```
+
+With a table the law's fields (compression ratio, imep or heat release, gas exchange,
+polytrope, Wiebe, valve events) are not used and giving one is a ``ConfigError``.
+
 With a pin offset the piston's axis runs at -delta from the pin line (across link 3) and
 stays on the cylinder axis x = 0, so the slots that guide the piston (``limiters`` of link
 3, points on the pin line) run on x = delta (``center_m = -delta`` for direction [0, 1]) and
@@ -36,6 +54,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
@@ -43,8 +62,9 @@ from pydantic import Field, model_validator
 from analytic import PhysicalChain
 from analytic.gas_load import GasLoad
 
-from ..errors import ConfigError
+from ..errors import ConfigError, DataError
 from ..spec_types import Finite, NoBool, NonNegFloat, PosFloat, Strict
+from .pressure_table import read_pressure_table
 
 Degrees = Annotated[float, Field(ge=-360.0, le=720.0, allow_inf_nan=False), NoBool]
 #: an absolute gas pressure [Pa] (up to 100 bar)
@@ -55,7 +75,9 @@ class GasLoadSpec(Strict):
     """The four-stroke cylinder-pressure law (``analytic.gas_load``), SI, angles in degrees."""
 
     bore_m: Annotated[float, Field(ge=1e-3, le=2.0, allow_inf_nan=False), NoBool]
-    compression_ratio: Annotated[float, Field(gt=1.0, le=30.0, allow_inf_nan=False), NoBool]
+    compression_ratio: Annotated[float, Field(gt=1.0, le=30.0, allow_inf_nan=False), NoBool] | None = None
+    pressure_table: Annotated[str, Field(min_length=1), NoBool] | None = Field(
+        None, description="a recorded p(theta) CSV instead of the law (config.pressure_table)")
     imep_pa: Annotated[float, Field(ge=-1e7, le=1e8, allow_inf_nan=False), NoBool] | None = Field(
         None, description="indicated mean effective pressure (net) [Pa]")
     heat_release_j: Annotated[float, Field(ge=0.0, le=1e9, allow_inf_nan=False), NoBool] | None = Field(
@@ -77,9 +99,22 @@ class GasLoadSpec(Strict):
 
     @model_validator(mode="after")
     def _one(self) -> GasLoadSpec:
+        if self.pressure_table is not None:
+            for name in LAW_FIELDS:
+                if name in self.model_fields_set:
+                    raise ValueError(f"{name}: not used with pressure_table (the table gives the pressure)")
+            return self
+        if self.compression_ratio is None:
+            raise ValueError("compression_ratio: missing required field (or give a pressure_table)")
         if (self.imep_pa is None) == (self.heat_release_j is None):
             raise ValueError("imep_pa: give exactly one of 'imep_pa' or 'heat_release_j'")
         return self
+
+
+#: the pressure law's fields (not used with a pressure table)
+LAW_FIELDS = ("compression_ratio", "imep_pa", "heat_release_j", "intake_pa", "exhaust_pa", "polytropic_exponent",
+              "wiebe_a", "wiebe_m", "combustion_start_deg", "combustion_duration_deg", "exhaust_open_deg_bbdc",
+              "blowdown_deg", "overlap_deg")
 
 
 class LoadsSpec(Strict):
@@ -89,10 +124,11 @@ class LoadsSpec(Strict):
 
 
 def build_gas_load(spec: GasLoadSpec, physical: PhysicalChain | None, limiters: list[Any],
-                   source: str | None) -> GasLoad:
+                   source: str | None, base: Path | None = None) -> GasLoad:
     """The gas law of ``spec`` on the crank (link 1) and rod (link 2) of ``physical``;
     ``limiters`` the config's limiter specs (the piston's slots are checked against the pin
-    offset)."""
+    offset); ``base`` the folder a relative ``pressure_table`` is read from (default: the
+    working directory)."""
     if physical is None or len(physical.length_m) < 2:
         raise ConfigError("loads.gas", "needs a physical chain (chain.links) with a crank and a rod", source)
     for k, lim in enumerate(limiters):
@@ -108,6 +144,15 @@ def build_gas_load(spec: GasLoadSpec, physical: PhysicalChain | None, limiters: 
                               f"slot limiters[{k}] is at x = {axis_x:g} m: the slots must run on the pin line "
                               "x = pin_offset_m (center_m = -pin_offset_m for direction [0, 1])", source)
     r, L = float(physical.length_m[0]), float(physical.length_m[1])
+    table = None
+    if spec.pressure_table is not None:
+        path = Path(spec.pressure_table)
+        if not path.is_absolute():
+            path = (base or Path.cwd()) / path
+        try:
+            table = read_pressure_table(path)
+        except DataError as exc:
+            raise ConfigError("loads.gas.pressure_table", str(exc), source) from None
     try:
         law = GasLoad(
             bore_m=spec.bore_m, compression_ratio=spec.compression_ratio, crank_m=r, rod_m=L,
@@ -120,7 +165,7 @@ def build_gas_load(spec: GasLoadSpec, physical: PhysicalChain | None, limiters: 
             blowdown_rad=math.radians(spec.blowdown_deg), overlap_rad=math.radians(spec.overlap_deg),
             firing_offset_rad=math.radians(spec.firing_offset_deg),
             load_torque_nm=0.0 if spec.load_torque == "balanced" else float(spec.load_torque),
-            pin_offset_m=spec.pin_offset_m,
+            pin_offset_m=spec.pin_offset_m, table=table,
         )
     except ValueError as exc:
         raise ConfigError("loads.gas", str(exc).removeprefix("gas load: "), source) from None
