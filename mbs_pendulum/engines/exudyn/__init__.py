@@ -1,5 +1,6 @@
 """The Exudyn view of a chain: the kinematic tree (``kinematics``), its generalized forces
-(``forces``), the solver and output (``chain``), limiters as penalty contacts (``contact``)."""
+(``forces``: their parameters; the user functions ``python_forces`` and ``symbolic_forces``),
+the solver and output (``chain``), limiters as penalty contacts (``contact``)."""
 
 from __future__ import annotations
 

@@ -44,13 +44,7 @@ from analytic import (
     physical_from_lumped,
 )
 
-from .forces import (
-    EffectParameters,
-    ForceParameters,
-    SymbolicForce,
-    python_effect_force_function,
-    python_force_function,
-)
+from .forces import EffectParameters, ForceParameters
 from .kinematics import (
     Array,
     TreeParameters,
@@ -59,6 +53,8 @@ from .kinematics import (
     relative_from_absolute,
 )
 from .output import SegmentRecord, sample_segment, with_partial
+from .python_forces import python_effect_force_function, python_force_function
+from .symbolic_forces import SymbolicForce
 
 
 class ExudynChain:

@@ -1,4 +1,8 @@
-"""The generalized forces of the Exudyn chain: joint resistance, drive, model effects.
+"""The generalized forces of the Exudyn chain: joint resistance, drive, model effects, gas load.
+
+This module: their parameters in the engine's form (``ForceParameters``, ``EffectParameters``);
+the user functions that evaluate them are ``python_forces`` (Python) and ``symbolic_forces``
+(``exudyn.symbolic``, C++-evaluated).
 
 Generalized forces on q (added to the right-hand side, like ``jointForceVector``): with
 the relative velocities w = q_dot [rad/s] the joint resistance of eq. 3 acts on q_j
@@ -71,20 +75,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable
 
-import exudyn as exu
 import numpy as np
 from numpy.typing import ArrayLike
 
 from analytic import ChainModel
 from analytic._effect_terms import DRIVE_LAG_FIELD
 from analytic.dynamics import Effects
-from analytic.gas_load import generalised_forces
 
 from ...effects import REGISTRY
 from ...effects.base import TORQUE_KINDS, Effect
-from ...effects.terms import MATH_OPS, Coefficients, State, exudyn_ops
+from ...effects.terms import Coefficients
 
 #: the registry's drive-lag effect (its closed-form response; None: there is none)
 DRIVE_LAG = next((e for e in REGISTRY.values() if e.kernel_term == "drive_lag"), None)
@@ -248,221 +249,3 @@ class EffectParameters:
 def _floats(v: ArrayLike) -> list[float]:
     return [float(x) for x in np.asarray(v, float)]
 
-
-# --------------------------------------------------------------------------------------
-# user functions
-# --------------------------------------------------------------------------------------
-
-
-def python_force_function(p: ForceParameters) -> Callable[..., list[float]]:
-    """Python ``forceUserFunction(mbs, t, itemNumber, q, q_t)`` returning Q [N m]; it reads
-    the parameters from p at every call (``ForceParameters.assign`` changes them)."""
-    atan, sin = math.atan, math.sin
-
-    def force(mbs: Any, t: float, itemNumber: int, q: list[float], q_t: list[float]) -> list[float]:
-        T, eps, c = p.dry_torque_nm, p.eps_s, p.viscous_nms
-        out = [-(T[j] * TWO_OVER_PI * atan(eps[j] * w) + c[j] * w) for j, w in enumerate(q_t)]
-        qs, ws, phis = p.sine
-        if qs != 0.0:
-            out[0] += qs * sin(ws * t + phis)
-        return out
-
-    return force
-
-
-def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: Any) -> Callable[..., list[float]]:
-    """Python ``forceUserFunction`` with the model effects (module docstring); reads p and e
-    at every call. With load friction it asks the engine (``mbs.ComputeItem`` on ``tree``)
-    for M(q) and the LHS at the current stage state; the nested user-function call made by
-    ODE2LHS returns Q0, the force without the load term."""
-    atan, sin, cos, sqrt = math.atan, math.sin, math.cos, math.sqrt
-    mass_matrix, lhs = exu.ComputeItemType.MassMatrix, exu.ComputeItemType.ODE2LHS
-    solve = np.linalg.solve
-    nested: list[list[float] | None] = [None]
-    n_links = len(p.dry_torque_nm)
-    gas_x, gas_q = np.empty(2 * n_links), np.empty(n_links)
-
-    def force_without_load(t: float, q: list[float], q_t: list[float]) -> list[float]:
-        T, eps, c = p.dry_torque_nm, p.eps_s, p.viscous_nms
-        n = len(q_t)
-        out = [-(T[j] * TWO_OVER_PI * atan(eps[j] * w) + c[j] * w) for j, w in enumerate(q_t)]
-        tau = [0.0] * n
-        psi = pd = 0.0
-        for j in range(n):
-            psi += q[j]
-            pd += q_t[j]
-            s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=eps[j], t=t)
-            for term in e.terms:
-                if term.kind != "bearing" and term.on_at[j]:
-                    v = term.effect.torque(s, term.at[j], MATH_OPS)
-                    if term.kind == "joint":
-                        out[j] -= v
-                    else:
-                        tau[j] += v
-        if e.gas is not None:  # analytic's compiled law on psi = cumsum(q) (module docstring)
-            gas_x[:n] = np.cumsum(q)
-            gas_x[n:] = np.cumsum(q_t)
-            generalised_forces(gas_x, e.gas, 0, n, gas_q, 0)
-            for j in range(n):
-                tau[j] += float(gas_q[j])
-        acc = 0.0
-        for j in range(n - 1, -1, -1):  # Q_j += sum_{i>=j} tau_i
-            acc += tau[j]
-            out[j] += acc
-        qs, ws, phis = p.sine
-        if qs != 0.0:
-            out[0] += qs * sin(ws * t + phis)
-        if e.lag:
-            out[0] += DRIVE_LAG.transient(e.lag_c, e.lag_a, 1.0 / e.lag_s, t, MATH_OPS)
-        return out
-
-    def force(mbs: Any, t: float, itemNumber: int, q: list[float], q_t: list[float]) -> list[float]:
-        if nested[0] is not None:  # the call made by ComputeItem(ODE2LHS) below
-            return nested[0]
-        out = force_without_load(t, q, q_t)
-        if not e.load:
-            return out
-        nested[0] = out
-        try:
-            M = mbs.ComputeItem(tree, mass_matrix)
-            L = mbs.ComputeItem(tree, lhs)
-        finally:
-            nested[0] = None
-        acc = solve(M, -L).tolist()  # q_ddot0, without the load term
-        n = len(q_t)
-        exs, eys = [], []
-        psi = pd = pdd = 0.0
-        for i in range(n):
-            psi += q[i]
-            pd += q_t[i]
-            pdd += acc[i]
-            ci, si, w2 = cos(psi), sin(psi), pd * pd
-            exs.append(pdd * ci - w2 * si)
-            eys.append(pdd * si + w2 * ci)
-        a, tail, ell, eps, g = e.a, e.tail, e.ell, p.eps_s, e.g
-        sx, sy = [0.0] * n, [0.0] * n  # sum_{i>=j} a_i e''_i
-        accx = accy = 0.0
-        for i in range(n - 1, -1, -1):
-            accx += a[i] * exs[i]
-            accy += a[i] * eys[i]
-            sx[i], sy[i] = accx, accy
-        px = py = 0.0  # sum_{i<j} l_i e''_i
-        psi = pd = 0.0
-        bearing = [term for term in e.terms if term.kind == "bearing"]
-        for j in range(n):
-            psi += q[j]
-            pd += q_t[j]
-            fx = sx[j] + tail[j] * px
-            fy = sy[j] + tail[j] * (py + g)
-            s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=eps[j], t=t, load=sqrt(fx * fx + fy * fy))
-            for term in bearing:
-                if term.on_at[j]:
-                    out[j] -= term.effect.torque(s, term.at[j], MATH_OPS)
-            px += ell[j] * exs[j]
-            py += ell[j] * eys[j]
-        return out
-
-    return force
-
-
-@dataclass
-class SymbolicForce:
-    """The symbolic ``forceUserFunction``: the expression tree and its named parameters.
-
-    Exudyn's ``CreateSymbolicUserFunction`` gives the tree's vector arguments length 0
-    (evaluation then fails with an index error), so the arguments are built here with
-    length n and the function is set from the dictionary. The objects must outlive the
-    user function: they are kept in this instance.
-    """
-
-    n: int
-    variables: dict[str, Any] = field(default_factory=dict)
-    function: Any = None
-    _keep: list[Any] = field(default_factory=list, repr=False)
-
-    #: effect groups in the expression (EffectParameters.signature), None: no effect terms
-    signature: tuple[bool, ...] | None = None
-
-    @classmethod
-    def build(cls, mbs: Any, p: ForceParameters, e: EffectParameters | None = None) -> "SymbolicForce":
-        """The expression of Q; with e, the terms of its groups that are on (not load friction)."""
-        esym = exu.symbolic
-        n = len(p.dry_torque_nm)
-        self = cls(n)
-        stored = esym.GetRecording()
-        esym.SetRecording(True)
-        try:
-            t = esym.Real("t", 0.0)
-            item = esym.Real("itemNumber", 0)
-            q = esym.Vector("q", [0.0] * n)
-            q_t = esym.Vector("q_t", [0.0] * n)
-            v = {k: esym.Real(k, val) for k, val in p.values().items()}
-            k2p = esym.Real(TWO_OVER_PI)
-            terms = [
-                -(v[f"T{j}"] * k2p * esym.atan(v[f"eps{j}"] * q_t[j]) + v[f"c{j}"] * q_t[j]) for j in range(n)
-            ]
-            terms[0] = terms[0] + v["qs"] * esym.sin(v["ws"] * t + v["phis"])
-            if e is not None:
-                if e.load:
-                    raise ValueError("load-dependent friction needs the Python user function")
-                if e.gas is not None:
-                    raise ValueError("the gas load is a term of the Python user function")
-                self.signature = e.signature
-                v.update({k: esym.Real(k, val) for k, val in e.values().items()})
-                terms = _symbolic_effect_terms(esym, terms, v, e, t, q, q_t, k2p)
-            ret = esym.Vector(terms)
-            fn_dict = {
-                "functionName": "chainJointForce",
-                "argList": [mbs, t, item, q, q_t],
-                "argTypeList": ["MainSystem", "Real", "Index", "StdVector", "StdVector"],
-                "returnValue": ret,
-                "returnType": "StdVector",
-            }
-            uf = esym.UserFunction()
-            uf.SetUserFunctionFromDict(mbs, fn_dict, "forceUserFunction", None, "ObjectKinematicTree")
-        finally:
-            esym.SetRecording(stored)
-        self.variables = v
-        self.function = uf
-        self._keep = [t, item, q, q_t, k2p, terms, ret, fn_dict]
-        return self
-
-    def update(self, p: ForceParameters, e: EffectParameters | None = None) -> None:
-        """Change the parameters in place (named variables of the expression tree)."""
-        for k, val in p.values().items():
-            self.variables[k].SetValue(float(val))
-        if e is not None:
-            for k, val in e.values().items():
-                self.variables[k].SetValue(float(val))
-
-
-def _symbolic_effect_terms(
-    esym: Any, terms: list[Any], v: dict[str, Any], e: EffectParameters, t: Any, q: Any, q_t: Any, k2p: Any
-) -> list[Any]:
-    """Add the joint and link terms of the effects that are on, and the motor-lag transient,
-    to Q (module docstring): each effect's ``torque`` on Exudyn symbolic expressions."""
-    n = len(terms)
-    terms = list(terms)
-    ops = exudyn_ops(esym)
-    tau: list[Any] = [None] * n
-    psi, pd = q[0], q_t[0]
-    for j in range(n):
-        if j > 0:
-            psi, pd = psi + q[j], pd + q_t[j]
-        s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=v[f"eps{j}"], t=t)
-        for term in e.terms:
-            c = Coefficients({k: v[name] for k, name in term.variable_names(j).items()})
-            val = term.effect.torque(s, c, ops)
-            if term.kind == "joint":
-                terms[j] = terms[j] - val
-            else:
-                tau[j] = val if tau[j] is None else tau[j] + val
-    acc = None
-    for j in range(n - 1, -1, -1):  # Q_j += sum_{i>=j} tau_i
-        if tau[j] is not None:
-            acc = tau[j] if acc is None else acc + tau[j]
-        if acc is not None:
-            terms[j] = terms[j] + acc
-    if e.lag:
-        terms[0] = terms[0] + DRIVE_LAG.transient(v["lagc"], v["laga"], v["laginv"], t, ops)
-    return terms
