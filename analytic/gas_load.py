@@ -77,6 +77,10 @@ FOUR_PI = 4.0 * math.pi
 (_A, _VC, _VBDC, _SMAX, _N, _PIN, _PEX, _PCC, _WA, _WM1, _THS, _DTH, _DPC, _TH0, _EVO, _BD, _OVL, _TLOAD,
  _OFF, _NTAB) = range(20)
 N_SCALARS = 20
+#: the scalars' names, in the block's order (for engines that name their parameters)
+SCALAR_NAMES = ("area", "clearance_volume", "bdc_volume", "s_tdc", "polytropic_exponent", "intake", "exhaust",
+                "crankcase", "wiebe_a", "wiebe_m1", "combustion_start", "combustion_duration", "combustion_dp",
+                "firing_offset", "exhaust_open", "blowdown", "overlap", "load_torque", "pin_offset", "table_size")
 
 
 def block_size(n: int, table_size: int = 0) -> int:

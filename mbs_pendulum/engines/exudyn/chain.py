@@ -81,7 +81,8 @@ class ExudynChain:
     n_solves: int
     #: number of solver steps (accepted + rejected) since construction
     n_steps: int
-    #: True if the symbolic user function is in use (False with load-dependent friction)
+    #: True if the symbolic user function is in use (False with load-dependent friction or a
+    #: recorded pressure table)
     symbolic: bool
     #: the adaptive explicit solver, and its right-hand-side evaluations per step (Exudyn
     #: evaluates every stage, FSAL included)
@@ -230,8 +231,8 @@ class ExudynChain:
     def _install_effect_force(self, effects: EffectParameters) -> None:
         """Set (or update in place) the user function with the effect terms of ``effects``.
 
-        Symbolic for the joint and link terms and the motor lag; Python with a bearing term
-        (load friction) or when symbolic=False. One function per set of effects that are on,
+        Symbolic for the joint and link terms, the motor lag and the gas law; Python with a
+        bearing term (load friction), a recorded pressure table or when symbolic=False. One function per set of effects that are on,
         built on first use and kept.
         """
         if self._effects is None:
@@ -239,7 +240,7 @@ class ExudynChain:
         else:
             self._effects.assign(effects)
         e = self._effects
-        key: Any = e.signature if (self._want_symbolic and not e.load) else "python"
+        key: Any = e.signature if (self._want_symbolic and not e.load and not e.gas_table) else "python"
         fn = self._effect_forces.get(key)
         if fn is None and key != "python":
             try:

@@ -62,13 +62,12 @@ Forcing asymmetry (``asymmetry_nm`` of the square wave / recorded control) is pa
 piecewise-constant level tau_seg = ``segment_value`` and needs nothing else.
 
 Gas load (``ChainModel.loads``, ``analytic.gas_load``): its generalised forces on the absolute
-angles Q_i = F(p(theta, V)) l_i sin psi_i (and the crank's load torque) are the compiled law
-of analytic itself (``gas_load.generalised_forces``, the one implementation of the pressure
-law), evaluated at psi = cumsum(q), and map to the tree's coordinates like a link term,
-Q_j += sum_{i>=j} Q_i. It is a Python user-function term (the law's phase reduction and
-branches are not written in ``exudyn.symbolic``): with a gas load ``SymbolicForce.build``
-refuses and the chain falls back to the Python user function (``symbolic`` False; the
-contact chain uses the Python one anyway).
+angles Q_i = F(p(theta, V)) l_i sin psi_i (Q_3 = -F delta cos psi_3 with a pin offset, and the
+crank's load torque), evaluated at psi = cumsum(q), map to the tree's coordinates like a link
+term, Q_j += sum_{i>=j} Q_i. In the symbolic user function the law is written in
+``exudyn.symbolic`` (``gas_symbolic``, its scalars named variables); in the Python one it is
+the compiled law of analytic itself (``gas_load.generalised_forces``). A recorded pressure
+table (``analytic.pressure_table``) is a term of the Python user function only.
 """
 
 from __future__ import annotations
@@ -86,6 +85,7 @@ from analytic.dynamics import Effects
 from ...effects import REGISTRY
 from ...effects.base import TORQUE_KINDS, Effect
 from ...effects.terms import Coefficients
+from .gas_symbolic import gas_values, is_table
 
 #: the registry's drive-lag effect (its closed-form response; None: there is none)
 DRIVE_LAG = next((e for e in REGISTRY.values() if e.kernel_term == "drive_lag"), None)
@@ -228,7 +228,12 @@ class EffectParameters:
     def signature(self) -> tuple[str, ...]:
         """Which effects are on (their names, plus "lag" with a motor lag)."""
         return (tuple(t.effect.name for t in self.terms) + (("lag",) if self.lag else ())
-                + (("gas",) if self.gas is not None else ()))
+                + ((() if self.gas is None else ("gas_table",) if self.gas_table else ("gas",))))
+
+    @property
+    def gas_table(self) -> bool:
+        """The gas load reads a recorded pressure table (a Python user-function term)."""
+        return self.gas is not None and is_table(self.gas, len(self.a))
 
     def assign(self, other: "EffectParameters") -> None:
         """Copy other's values into this instance (user functions hold a reference to it)."""
@@ -243,6 +248,8 @@ class EffectParameters:
                     out[name] = term.coefficients[k][j]
         if self.lag:
             out["lagc"], out["laga"], out["laginv"] = self.lag_c, self.lag_a, 1.0 / self.lag_s
+        if self.gas is not None and not self.gas_table:
+            out.update(gas_values(self.gas, len(self.a)))
         return out
 
 

@@ -10,6 +10,7 @@ import exudyn as exu
 
 from ...effects.terms import Coefficients, State, exudyn_ops
 from .forces import DRIVE_LAG, TWO_OVER_PI, EffectParameters, ForceParameters
+from .gas_symbolic import symbolic_gas_torques
 
 
 @dataclass
@@ -52,8 +53,8 @@ class SymbolicForce:
             if e is not None:
                 if e.load:
                     raise ValueError("load-dependent friction needs the Python user function")
-                if e.gas is not None:
-                    raise ValueError("the gas load is a term of the Python user function")
+                if e.gas_table:
+                    raise ValueError("a recorded pressure table is a term of the Python user function")
                 self.signature = e.signature
                 v.update({k: esym.Real(k, val) for k, val in e.values().items()})
                 terms = _symbolic_effect_terms(esym, terms, v, e, t, q, q_t, k2p)
@@ -86,16 +87,19 @@ class SymbolicForce:
 def _symbolic_effect_terms(
     esym: Any, terms: list[Any], v: dict[str, Any], e: EffectParameters, t: Any, q: Any, q_t: Any, k2p: Any
 ) -> list[Any]:
-    """Add the joint and link terms of the effects that are on, and the motor-lag transient,
-    to Q (module docstring): each effect's ``torque`` on Exudyn symbolic expressions."""
+    """Add the joint and link terms of the effects that are on, the gas load and the motor-lag
+    transient to Q (``forces``): each effect's ``torque`` on Exudyn symbolic expressions, the
+    gas law of ``gas_symbolic``."""
     n = len(terms)
     terms = list(terms)
     ops = exudyn_ops(esym)
     tau: list[Any] = [None] * n
+    psis: list[Any] = []
     psi, pd = q[0], q_t[0]
     for j in range(n):
         if j > 0:
             psi, pd = psi + q[j], pd + q_t[j]
+        psis.append(psi)
         s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=v[f"eps{j}"], t=t)
         for term in e.terms:
             c = Coefficients({k: v[name] for k, name in term.variable_names(j).items()})
@@ -104,6 +108,10 @@ def _symbolic_effect_terms(
                 terms[j] = terms[j] - val
             else:
                 tau[j] = val if tau[j] is None else tau[j] + val
+    if e.gas is not None:  # the gas law on the absolute angles (gas_symbolic)
+        for i, qi in enumerate(symbolic_gas_torques(esym, v, psis, n)):
+            if qi is not None:
+                tau[i] = qi if tau[i] is None else tau[i] + qi
     acc = None
     for j in range(n - 1, -1, -1):  # Q_j += sum_{i>=j} tau_i
         if tau[j] is not None:
