@@ -72,16 +72,19 @@ def test_free_chain_with_the_gas_load_follows_the_reference(piston, symbolic: bo
 
 def test_set_model_switches_between_law_table_and_none(piston) -> None:
     """In place on one tree: the law (symbolic), a recorded table sampled from it (the Python
-    user function: its node search is not symbolic), no gas load (symbolic again), the law;
-    each time the engine's rhs equals analytic's to 1e-12 relative."""
+    user function: its node search is not symbolic), no gas load (symbolic again), the law,
+    another law (its variables changed in place); each time the engine's rhs equals
+    analytic's to 1e-12 relative."""
     law = piston.model.loads
     th = np.radians(np.arange(0.0, 720.0, 0.5))
     table = replace(law, compression_ratio=None, table=PressureTable(th, law.pressure(th)))
-    models = [piston.model, replace(piston.model, loads=table), without_gas(piston).model, piston.model]
+    lighter = replace(law, firing_offset_rad=0.3, crankcase_pa=0.9e5).for_imep(5e5).balanced()
+    models = [piston.model, replace(piston.model, loads=table), without_gas(piston).model, piston.model,
+              replace(piston.model, loads=lighter)]
     ex = ExudynChain(models[0], piston.physical, symbolic=True)
     tree = ex._tree
     rng = np.random.default_rng(4)
-    for model, symbolic in zip(models, (True, False, True, True)):
+    for model, symbolic in zip(models, (True, False, True, True, True)):
         ex.set_model(model, piston.physical)
         assert ex.symbolic is symbolic and ex._tree == tree
         for _ in range(10):
