@@ -221,8 +221,9 @@ def wall_transfers(cfg: Any, res: SlapResult, lo_deg: float, hi_deg: float,
                    tol: float = 0.01) -> dict[str, tuple[float, float]]:
     """For each slot's point, (the crank angle where it leaves the wall it is on, where it
     reaches the other) [deg of the cycle phase] in the first stretch of the counted cycles with
-    lo_deg <= theta < hi_deg: on a wall means within ``tol`` c of it (c the clearance);
-    nan where it does not leave, or does not reach the other wall, in that stretch."""
+    lo_deg <= theta < hi_deg (start it where the piston lies on a wall): the wall is the one
+    nearer the point at the stretch's start, on a wall means within ``tol`` c of it (c the
+    clearance); nan where it does not leave, or does not reach the other wall, in that stretch."""
     c = slot_clearance(cfg)
     th = np.degrees(res.theta)
     inside = (res.t >= res.counted_from) & (th >= lo_deg) & (th < hi_deg)

@@ -31,7 +31,7 @@ cycle phase 0-720 deg, 360 the firing TDC; read relative to the YAML file's fold
 loads:
   gas:
     bore_m: 0.068
-    pressure_table: gx160_full_load.csv   # p(theta), interpolated linearly and periodically
+    pressure_table: p_theta.csv # recorded p(theta), interpolated linearly and periodically
     crankcase_pa: 1.013e5
     firing_offset_deg: 0.0
     load_torque: balanced       # the table's indicated work / (4 pi)
