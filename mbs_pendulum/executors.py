@@ -9,7 +9,11 @@
   (``stop_pool``) when the parent is interrupted (Ctrl-C, SIGTERM) or a job fails;
 * on a Dask distributed cluster when ``scheduler`` is an address (``tcp://host:8786``):
   ``dask.distributed`` must be importable, and the workers must see the same files (the
-  output folders that jobs stream their results into).
+  output folders that jobs stream their results into). When the parent is interrupted
+  or a job fails, its jobs are cancelled on the cluster and the jobs already running are
+  stopped by restarting the workers that run them (``stop_dask``: a Python thread cannot
+  be stopped otherwise, and a job left running would go on writing into the output
+  folder); the cluster and its other workers stay up.
 
 Jobs that write their results to disk as they go (sweep branches, identification starts)
 make an interrupted run resumable whatever the executor.
@@ -60,7 +64,7 @@ def map_tasks(fn: Callable[..., Any], jobs: Sequence[tuple], workers: int | None
     timeout_s : float
         How long to wait for the scheduler to answer [s].
     progress : callable, optional
-        ``progress(done, total)`` after each job that finishes (local runs).
+        ``progress(done, total)`` after each job that finishes.
 
     Returns
     -------
@@ -70,8 +74,13 @@ def map_tasks(fn: Callable[..., Any], jobs: Sequence[tuple], workers: int | None
     jobs = list(jobs)
     if scheduler:
         client = dask_client(scheduler, timeout_s)
+        futures: list = []
         try:
-            return client.gather([client.submit(fn, *job, pure=False) for job in jobs])
+            futures = [client.submit(fn, *job, pure=False) for job in jobs]
+            return _wait_dask(client, futures, progress)
+        except BaseException:
+            stop_dask(client, futures)
+            raise
         finally:
             client.close()
     n = workers or os.cpu_count() or 1
@@ -109,3 +118,61 @@ def stop_pool(pool: ProcessPoolExecutor, grace_s: float = 2.0) -> None:
         if p.is_alive():
             p.kill()
             p.join(grace_s)
+
+
+def _wait_dask(client, futures: list, progress: Callable[[int, int], None] | None, poll_s: float = 0.1) -> list:
+    """The futures' results, polled from this thread (not ``client.gather``, whose pending
+    coroutines an interrupt would leave behind to print tracebacks); the first job that
+    fails raises at once."""
+    import time
+
+    finished = 0
+    while True:
+        done = [f for f in futures if f.done()]
+        for f in done:
+            if f.status != "finished":
+                f.result()  # raises the job's error (or CancelledError)
+        for k in range(finished + 1, len(done) + 1) if progress else ():
+            progress(k, len(futures))
+        finished = len(done)
+        if finished == len(futures):
+            return client.gather(futures)
+        time.sleep(poll_s)
+
+
+def stop_dask(client, futures: list, timeout_s: float = 20.0) -> list[str]:
+    """Cancel ``futures`` on the cluster and restart the workers still running one of them.
+
+    Parameters
+    ----------
+    client : distributed.Client
+        The client that submitted them.
+    futures : list of distributed.Future
+        The jobs of this run.
+    timeout_s : float
+        How long a worker may take to restart [s].
+
+    Returns
+    -------
+    list of str
+        The workers restarted. A worker without a nanny cannot be restarted: a one-line
+        warning on stderr names it (its job runs to its end).
+    """
+    import sys
+
+    keys = {f.key for f in futures}
+    try:
+        busy = sorted(w for w, running in client.processing().items() if keys & set(running))
+        client.cancel(futures, force=True, reason="mbs-pendulum stopped")
+        if not busy:
+            return []
+        status = client.restart_workers(busy, timeout=timeout_s, raise_for_error=False)
+    except Exception as exc:  # the scheduler is gone: nothing of ours can still run there
+        print(f"mbs-pendulum: could not stop the jobs on the Dask cluster ({type(exc).__name__}: {exc})",
+              file=sys.stderr)
+        return []
+    left = [w for w, st in status.items() if st != "OK"]
+    if left:
+        print(f"mbs-pendulum: warning: could not restart the Dask workers {', '.join(left)} (no nanny?); "
+              "their jobs run to their end", file=sys.stderr)
+    return busy
