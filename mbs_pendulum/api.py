@@ -23,6 +23,8 @@ if TYPE_CHECKING:  # the heavy modules load on first use (``import mbs_pendulum`
     from .simulation import RunResult
 
 EXAMPLES = ("example-rig",)
+#: close-loop's store of finished fits inside its output folder (``ident.fit_store``)
+FITS = "fits"
 
 
 def as_config(config: "ChainConfig | str | Path", overrides: dict[str, Any] | None = None) -> "ChainConfig":
@@ -147,7 +149,9 @@ def close_loop(data: "ExperimentSet | str | Path", model: "ChainConfig | str | P
     out : str or Path, optional
         Folder for ``report.json``, ``report.md``, ``base_model.yaml``, ``final_model.yaml``
         and the figures (and ``holdout.json`` when ``fit_runs`` leaves runs out); default:
-        nothing written.
+        nothing written. Every finished fit is kept in ``out/fits`` (``ident.fit_store``):
+        a run interrupted and started again on the same folder replays them and reaches
+        the uninterrupted answer.
     settings : CloseLoopSettings, optional
         Floor factor, acceptance thresholds, horizon [s], drive timing, validation fraction,
         ``discover`` (default True) and ``discovery`` (``DiscoverySettings``).
@@ -171,7 +175,10 @@ def close_loop(data: "ExperimentSet | str | Path", model: "ChainConfig | str | P
     exp, folder = data_folder(data)
     settings = settings or CloseLoopSettings()
     cfg, start = _start(folder, exp, model, fit_runs, overrides)
-    res = loop(cfg, exp, settings, quiet, fit_runs)
+    from .ident import fit_store
+
+    with fit_store.using(None if out is None else Path(out) / FITS):
+        res = loop(cfg, exp, settings, quiet, fit_runs)
     if out is not None:
         held = [r.name for r in exp.runs if fit_runs is not None and r.name not in fit_runs]
         extra = {"fit_runs": fit_runs or [r.name for r in exp.runs], "holdout_runs": held,

@@ -76,7 +76,7 @@ def cmd_close_loop(args: argparse.Namespace) -> int:
     data, folder = data_folder(args.data_dir)
     fit_runs, held = split_holdout(data, args.holdout)
     overrides = parse_set(args.set)
-    prepare_out(args, resumable=False, data_dir=str(args.data_dir), **_inputs(args, folder))
+    prepare_out(args, data_dir=str(args.data_dir), **_inputs(args, folder))
     settings = CloseLoopSettings(max_effects=args.max_effects, horizon_s=args.horizon, drive_timing=args.drive_timing,
                                  validation_fraction=args.validation, discover=args.discover)
     res = close_loop(data, args.model, args.out, settings, fit_runs, overrides, args.quiet)
@@ -104,7 +104,7 @@ def add_ident_parsers(sub) -> None:
                        help="experiment folder (experiments.yaml + CSV runs), or the bundled example 'example-rig'")
         i.add_argument("--model", default=None, help="starting model CONFIG or a published_model.yaml (default: "
                                                      "an equation-error fit to the data alone)")
-        add_out(i, resumable=name == "identify")
+        add_out(i, resumable=True)
         add_set(i)
         i.add_argument("--holdout", type=fraction, default=0.0, metavar="F",
                        help="fraction of the runs (the last ones) kept out of the fit and predicted (default 0)")

@@ -21,6 +21,7 @@ from ..config import ChainConfig
 from ..data import ExperimentSet
 from ..effects import REGISTRY
 from ..errors import ConfigError
+from . import fit_store
 from . import jacobian as jacobians
 from .optimizers import OPTIMIZERS, Checkpoint, FitResult
 from .parameters import EffectTerm, ModelStructure
@@ -132,7 +133,17 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
     fn = OPTIMIZERS[optimizer]
     budget = {"max_iterations": max_iterations} if optimizer == "least_squares" else {
         "max_evaluations": kw.pop("max_evaluations", 2000.0)}
-    fit = fn(problem, z0, progress=progress, checkpoint=Checkpoint(checkpoint), resume=resume, **budget, **kw)
+    key = None
+    if checkpoint is None and fit_store.active() is not None:  # close-loop: finished fits replayed on resume
+        key = fit_store.fit_key(structure=structure, runs=runs, optimizer=optimizer, budget=budget, kw=kw,
+                                estimate_ic=estimate_ic, z0=np.asarray(z0, float), jacobian=jacobian)
+    fit = fit_store.load(key) if key else None
+    if fit is not None:
+        problem.evaluations = fit.evaluations
+    else:
+        fit = fn(problem, z0, progress=progress, checkpoint=Checkpoint(checkpoint), resume=resume, **budget, **kw)
+        if key:
+            fit_store.save(key, fit)
     values, x0s_fit = problem.unpack(fit.z)
     fitted = structure.with_values(values)
     if not uncertainty:
