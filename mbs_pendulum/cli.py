@@ -241,6 +241,10 @@ def _run(args: argparse.Namespace) -> int:
     try:
         try:
             rc = int(args.func(args))
+            if rc == 0 and getattr(args, "prepared_out", None) is not None:
+                from .run_folder import finish
+
+                finish(args.prepared_out)  # every output written: run.json says so
             sys.stdout.flush()
             return rc
         except Exception as exc:  # a signal inside compiled code arrives wrapped

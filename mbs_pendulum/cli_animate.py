@@ -21,7 +21,11 @@ def _from_folder(folder: Path, model: str | None, run_name: str | None):
 
     from .config import build_config, load_config
     from .data import read_experiments
+    from .run_folder import unfinished
 
+    if unfinished(folder):
+        raise MbsPendulumError(f"{folder}: its run did not finish (interrupted or failed; run.json says so); "
+                               "run it again with --overwrite")
     data = read_experiments(folder)
     names = [r.name for r in data.runs]
     if run_name is not None and run_name not in names:

@@ -15,7 +15,7 @@ from typing import Any, Callable, NoReturn
 #: options that do not change a run's result (left out of its identity)
 VOLATILE = frozenset({"func", "out", "resume", "overwrite", "quiet", "json", "workers", "scheduler", "no_plots",
                       "command",
-                      "cold_cache"})
+                      "cold_cache", "prepared_out"})
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -89,11 +89,14 @@ def identity(args: argparse.Namespace, **inputs: Any) -> dict[str, Any]:
 
 
 def prepare_out(args: argparse.Namespace, resumable: bool = True, **inputs: Any) -> Path:
-    """``run_folder.prepare`` for ``args.out`` with the run's identity."""
+    """``run_folder.prepare`` for ``args.out`` with the run's identity (``run.json``, marked
+    unfinished until ``cli`` calls ``run_folder.finish`` on a command's success)."""
     from .run_folder import prepare
 
-    return prepare(args.out, identity(args, **inputs), getattr(args, "resume", False),
-                   getattr(args, "overwrite", False), resumable)
+    out = prepare(args.out, identity(args, **inputs), getattr(args, "resume", False),
+                  getattr(args, "overwrite", False), resumable)
+    args.prepared_out = out  # marked finished by the command line when the command returns 0
+    return out
 
 
 def model_fingerprint(model: str | None) -> Any:

@@ -7,8 +7,13 @@ A command that writes into ``--out DIR``:
   ``--overwrite`` (empty DIR first; only a folder an earlier run of ``mbs-pendulum``
   wrote, recognised by its ``run.json``, is emptied);
 * writes ``DIR/run.json``: the command, its options and the fingerprints of its inputs
-  (config document after ``--set``, data files). ``--resume`` refuses a folder whose
-  ``run.json`` names other inputs or options, and a folder with nothing to resume.
+  (config document after ``--set``, data files), with ``"finished": false`` before the
+  command runs; ``finish(DIR)`` sets it true once every output is written. A folder whose
+  run did not finish (interrupted, failed) says so: a new run without ``--overwrite`` or
+  ``--resume`` names it an interrupted run, and readers (``animate``) refuse it
+  (``unfinished``). A ``run.json`` without the field (older versions) counts as finished.
+  ``--resume`` refuses a folder whose ``run.json`` names other inputs or options, and a
+  folder with nothing to resume.
 
 Every refusal is one ``RunFolderError`` line naming the option and the folder.
 """
@@ -25,6 +30,8 @@ from typing import Any, Iterable
 from .errors import MbsPendulumError
 
 IDENTITY = "run.json"
+#: run.json's field saying whether the run wrote all its outputs (not part of the identity)
+FINISHED = "finished"
 
 
 class RunFolderError(MbsPendulumError):
@@ -109,15 +116,22 @@ def prepare(out: str | Path, identity: dict[str, Any], resume: bool = False, ove
             old = json.loads(marker.read_text())
         except (OSError, json.JSONDecodeError) as exc:
             raise RunFolderError(f"--resume: {marker} cannot be read ({exc})") from None
+        if isinstance(old, dict):
+            old.pop(FINISHED, None)
         diff = list(_differences(old, identity))
         if diff:
             more = f" (and {len(diff) - 1} more)" if len(diff) > 1 else ""
             raise RunFolderError(f"--resume: {out} holds another run ({diff[0]}{more}); use another --out "
                                  "or --overwrite")
+        _write_marker(marker, identity, finished=False)
         return out
     if entries:
         if not overwrite:
-            raise RunFolderError(f"--out {out}: the folder is not empty; give --overwrite to replace it"
+            what = "the folder is not empty"
+            if unfinished(out):
+                earlier = (_read_marker(out) or {}).get("command") or "mbs-pendulum"
+                what = f"holds a {earlier} run that did not finish (interrupted or failed; {IDENTITY} says so)"
+            raise RunFolderError(f"--out {out}: {what}; give --overwrite to replace it"
                                  f"{', --resume to continue it' if resumable else ''}, or another folder")
         if not marker.is_file():
             raise RunFolderError(f"--overwrite: {out} was not written by mbs-pendulum (no {IDENTITY}); "
@@ -127,7 +141,32 @@ def prepare(out: str | Path, identity: dict[str, Any], resume: bool = False, ove
                 shutil.rmtree(p)
             else:
                 p.unlink()
-    tmp = marker.with_name(IDENTITY + ".tmp")
-    tmp.write_text(json.dumps(identity, indent=1) + "\n")
-    os.replace(tmp, marker)
+    _write_marker(marker, identity, finished=False)
     return out
+
+
+def _write_marker(marker: Path, identity: dict[str, Any], finished: bool) -> None:
+    tmp = marker.with_name(IDENTITY + ".tmp")
+    tmp.write_text(json.dumps({**identity, FINISHED: bool(finished)}, indent=1) + "\n")
+    os.replace(tmp, marker)
+
+
+def _read_marker(out: Path) -> dict[str, Any] | None:
+    try:
+        doc = json.loads((Path(out) / IDENTITY).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def finish(out: str | Path) -> None:
+    """Mark the run in ``out`` finished (every output written): ``run.json`` ``finished``."""
+    doc = _read_marker(Path(out))
+    if doc is not None:
+        _write_marker(Path(out) / IDENTITY, doc, finished=True)
+
+
+def unfinished(out: str | Path) -> bool:
+    """True when ``out/run.json`` says its run did not finish (interrupted or failed)."""
+    doc = _read_marker(Path(out))
+    return doc is not None and doc.get(FINISHED, True) is False
