@@ -17,6 +17,7 @@ from typing import Sequence
 from .cli_options import (
     OneLineParser,
     add_out,
+    add_quiet,
     add_set,
     frequency_list,
     nonneg_float,
@@ -47,10 +48,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
     cfg = load_config(args.config, parse_set(args.set))
     out = prepare_out(args, resumable=False, config_document=config_document(cfg))
-    if (args.backend or cfg.backend) == "exudyn" and sys.stderr.isatty():
+    if (args.backend or cfg.backend) == "exudyn" and sys.stderr.isatty() and not args.quiet:
         print(f"simulating {float(cfg.t_eval[-1] - cfg.t_eval[0]):g} s with Exudyn (slower than the closed form: "
               "~10x real time with limiters)...", file=sys.stderr, flush=True)
-    result = simulate(cfg, args.backend)
+    result = simulate(cfg, args.backend, progress=True)  # a bar of the simulated time (Exudyn, a terminal)
     csv = write_run(result, cfg, out)
     files = [csv]
     if result.events is not None:
@@ -135,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_out(s, resumable=False, required=False, default="out")
     add_set(s)
     s.add_argument("--no-plots", action="store_true", help="write the CSV only")
+    add_quiet(s)
     s.set_defaults(func=cmd_simulate)
 
     c = sub.add_parser("crosscheck", help="compare Exudyn, the closed form and Pinocchio",

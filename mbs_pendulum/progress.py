@@ -4,17 +4,22 @@
   ``enable_bars(False)`` was called (``--quiet``) or when stderr is not a terminal;
 * ``watch_lines(paths, total, desc, enabled)``: a bar fed by a thread that counts the
   lines of files other processes append to (sweep branches streamed by workers);
+* ``time_bar(t0, t_end, desc, enabled)``: a bar of the simulated time out of the run's
+  span with an ETA, fed by a callback ``report(t)`` that the engine calls as it goes
+  (Exudyn's pre-step user function; redrawn at most every ``every_s``);
 * ``compile_notice()``: one line while numba compiles the kernels on a first run (a
   kernel module without a cache index newer than its source: a cold cache).
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
+import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import Callable, Iterator, Sequence
 
 
 #: bars shown at all (the command line sets it from --quiet)
@@ -37,13 +42,28 @@ class _NoBar:
         pass
 
 
+def _bars_on(enabled: bool) -> bool:
+    return bool(enabled) and _ENABLED["bars"] and sys.stderr.isatty()
+
+
 def bar(total: int | None, desc: str, enabled: bool = True, initial: int = 0):
     """A tqdm bar on stderr (``update(n)``, ``close()``), or a stand-in that does nothing."""
-    if not enabled or not _ENABLED["bars"] or not sys.stderr.isatty():
+    if not _bars_on(enabled):
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, initial=initial, file=sys.stderr, dynamic_ncols=True, leave=False)
+    return tqdm(total=total, desc=desc, initial=initial, file=sys.stderr, leave=False, **_width())
+
+
+def _width() -> dict:
+    """tqdm's size options: follow the terminal, or 80 x 24 on a terminal that reports no
+    size (a pseudo-terminal under ``script``, in a container: tqdm hides every bar below
+    the terminal's 0 lines)."""
+    try:
+        size = os.get_terminal_size(sys.stderr.fileno())
+    except (OSError, ValueError, AttributeError):
+        return {"ncols": 80, "nrows": 24}
+    return {"dynamic_ncols": True} if size.columns > 0 and size.lines > 0 else {"ncols": 80, "nrows": 24}
 
 
 def _count_lines(path: Path) -> int:
@@ -79,6 +99,36 @@ def watch_lines(paths: Sequence[Path], total: int, desc: str, enabled: bool = Tr
     finally:
         stop.set()
         th.join()
+        b.close()
+
+
+@contextmanager
+def time_bar(t0: float, t_end: float, desc: str, enabled: bool = True,
+             every_s: float = 0.2) -> Iterator[Callable[[float], None] | None]:
+    """While the block runs, a bar of the simulated time ``t - t0`` out of ``t_end - t0`` [s]
+    with its ETA; yields ``report(t)`` for the engine to call, or None when bars are off
+    (``bar``'s rules: ``--quiet``, stderr not a terminal), so that no hook is installed."""
+    span = float(t_end) - float(t0)
+    if not _bars_on(enabled) or not span > 0:
+        yield None
+        return
+    from tqdm import tqdm
+
+    b = tqdm(total=span, desc=desc, file=sys.stderr, leave=False, **_width(),
+             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.4g}/{total:.4g} s simulated "
+                        "[{elapsed}<{remaining}]")
+    last = {"wall": 0.0, "t": 0.0}
+
+    def report(t: float) -> None:
+        now = time.monotonic()
+        if now - last["wall"] >= every_s:
+            done = min(max(float(t) - t0, last["t"]), span)  # onwards only (a rejected step goes back)
+            b.update(done - last["t"])
+            last.update(wall=now, t=done)
+
+    try:
+        yield report
+    finally:
         b.close()
 
 

@@ -55,9 +55,14 @@ class RunResult:
         return np.array([energy(L.K, L.M, p, w) for p, w in zip(self.psi, self.omega)])
 
 
-def run_engine(config: ChainConfig, backend: str | None = None) -> tuple[EngineRun, float]:
+def run_engine(config: ChainConfig, backend: str | None = None,
+               progress: bool = False) -> tuple[EngineRun, float]:
     """Integrate with the chosen engine; (its run, wall time [s]). A failed or diverged run
-    is a ``SimulationError`` carrying the samples computed before it (``partial``)."""
+    is a ``SimulationError`` carrying the samples computed before it (``partial``).
+    ``progress``: a bar of the simulated time on stderr while an engine that reports it
+    runs (Exudyn; ``mbs_pendulum.progress.time_bar``: a terminal only, not with --quiet)."""
+    from .progress import time_bar
+
     backend = backend or config.backend
     try:
         run = engine(backend)
@@ -65,7 +70,9 @@ def run_engine(config: ChainConfig, backend: str | None = None) -> tuple[EngineR
         raise SimulationError(str(exc)) from None
     t0 = time.perf_counter()
     try:
-        result = run(config)
+        with time_bar(float(config.t_eval[0]), float(config.t_eval[-1]), f"{config.name} ({backend})",
+                      progress and backend == "exudyn") as report:
+            result = run(config, report)
     except IntegrationError as exc:
         raise SimulationError(f"{config.name}: {exc}", partial=exc.partial) from None
     wall = time.perf_counter() - t0
@@ -85,10 +92,11 @@ def run_trajectory(config: ChainConfig, backend: str | None = None) -> tuple[Tra
     return result.trajectory, wall
 
 
-def simulate(config: ChainConfig, backend: str | None = None) -> RunResult:
-    """Simulate a configuration; the forcing is sampled into u and torque alongside."""
+def simulate(config: ChainConfig, backend: str | None = None, progress: bool = False) -> RunResult:
+    """Simulate a configuration; the forcing is sampled into u and torque alongside
+    (``progress``: as ``run_engine``)."""
     backend = backend or config.backend
-    result, wall = run_engine(config, backend)
+    result, wall = run_engine(config, backend, progress)
     traj = result.trajectory
     f = config.model.forcing
     u = np.array([f.control(t) for t in traj.t])

@@ -8,7 +8,8 @@
 - ``engines.pinocchio``: Pinocchio's mass matrix, Coriolis and gravity terms, a check of
   the closed form (not a time integrator).
 
-A time-integrating engine is a function ``run(config) -> EngineRun``; ``ENGINES`` names
+A time-integrating engine is a function ``run(config, progress=None) -> EngineRun``
+(``progress(t)``: told the simulated time [s] as the run goes, if the engine can); ``ENGINES`` names
 them (``simulation.simulate`` picks one by ``backend``). Each is imported on first use.
 """
 

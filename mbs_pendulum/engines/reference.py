@@ -8,7 +8,7 @@ event log.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 from analytic import integrate
 
@@ -18,8 +18,9 @@ if TYPE_CHECKING:
     from ..config import ChainConfig
 
 
-def run(config: "ChainConfig") -> EngineRun:
-    """Integrate the config over its time grid at its tolerances (rtol, atol)."""
+def run(config: "ChainConfig", progress: "Callable[[float], None] | None" = None) -> EngineRun:
+    """Integrate the config over its time grid at its tolerances (rtol, atol); ``progress`` is
+    not called (the compiled integrators run far faster than real time)."""
     if config.limiters:
         from analytic.events import integrate_events
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any
+from typing import Any, Callable
 
 import exudyn as exu
 import numpy as np
@@ -59,6 +59,7 @@ from .kinematics import (
     relative_from_absolute,
 )
 from .output import SegmentRecord, sample_segment, with_partial
+from .step_hook import StepHook
 
 
 class ExudynChain:
@@ -108,6 +109,7 @@ class ExudynChain:
         self.min_step_s = 1e-12
         self.n_solves = 0
         self.n_steps = 0
+        self._hook: StepHook | None = None
         self._want_symbolic = symbolic
         self._build(model, physical)
 
@@ -350,6 +352,8 @@ class ExudynChain:
             ok = solver.SolveSteps(mbs, s)
         finally:
             solver.FinalizeSolver(mbs, s)
+        if self._hook is not None:
+            self._hook.reraise()  # Ctrl-C inside the run (the hook stopped the solver)
         self.n_solves += 1
         rejected = int(solver.it.rejectedAutomaticStepSizeSteps)
         d = [np.asarray(mbs.GetSensorStoredData(k)) for k in self._sensors]
@@ -363,16 +367,30 @@ class ExudynChain:
             raise IntegrationError(f"Exudyn: no step taken in {a:.6g}..{b:.6g} s")
         return SegmentRecord(t[keep], q[keep], q_t[keep], q_tt[keep], rejected)
 
-    def simulate(self, x0: ArrayLike, t_eval: ArrayLike) -> Trajectory:
+    def simulate(self, x0: ArrayLike, t_eval: ArrayLike,
+                 progress: Callable[[float], None] | None = None) -> Trajectory:
         """Integrate from x0 = (psi [n] [rad], psi_dot [n] [rad/s]) (absolute angles from the
         downward vertical) at t_eval[0] and sample at t_eval [s]; returns
         ``Trajectory(t_eval, x)`` with x (len(t_eval), 2n) absolute angles and velocities.
         With motor lag x0 may end with tau_m(t0) [N m] (default M_e(t0), as analytic) and x
         has 2n + 1 columns, the last the drive torque tau_m.
 
-        The solver restarts at the forcing's switching instants. Raises
-        ``analytic.IntegrationError`` (``.partial`` = the samples so far) if it fails.
+        The solver restarts at the forcing's switching instants. ``progress(t)`` is called
+        before every solver step tried, with the time it aims at [s] (``step_hook``; the
+        samples are the same with or without it). Raises ``analytic.IntegrationError``
+        (``.partial`` = the samples so far) if it fails.
         """
+        self._hook = StepHook(progress) if progress is not None else None
+        if self._hook is not None:
+            self.mbs.SetPreStepUserFunction(self._hook)
+        try:
+            return self._simulate(x0, t_eval)
+        finally:
+            if self._hook is not None:
+                self.mbs.SetPreStepUserFunction(0)
+                self._hook = None
+
+    def _simulate(self, x0: ArrayLike, t_eval: ArrayLike) -> Trajectory:
         t_eval, x0 = self._check_inputs(x0, t_eval)
         n = self.n_links
         self._settings.timeIntegration.absoluteTolerance = self.atol
