@@ -130,8 +130,10 @@ def _wait_dask(client, futures: list, progress: Callable[[int, int], None] | Non
     while True:
         done = [f for f in futures if f.done()]
         for f in done:
+            if f.status == "cancelled":
+                raise ExecutorError("a job was cancelled on the Dask cluster (by another client or the scheduler)")
             if f.status != "finished":
-                f.result()  # raises the job's error (or CancelledError)
+                f.result()  # raises the job's error
         for k in range(finished + 1, len(done) + 1) if progress else ():
             progress(k, len(futures))
         finished = len(done)

@@ -135,8 +135,11 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
         "max_evaluations": kw.pop("max_evaluations", 2000.0)}
     key = None
     if checkpoint is None and fit_store.active() is not None:  # close-loop: finished fits replayed on resume
-        key = fit_store.fit_key(structure=structure, runs=runs, optimizer=optimizer, budget=budget, kw=kw,
-                                estimate_ic=estimate_ic, z0=np.asarray(z0, float), jacobian=jacobian)
+        try:
+            key = fit_store.fit_key(structure=structure, runs=runs, optimizer=optimizer, budget=budget, kw=kw,
+                                    estimate_ic=estimate_ic, z0=np.asarray(z0, float), jacobian=jacobian)
+        except TypeError:  # an input the digest does not know: fitted, not stored (never a wrong replay)
+            key = None
     fit = fit_store.load(key) if key else None
     if fit is not None:
         problem.evaluations = fit.evaluations

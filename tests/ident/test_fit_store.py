@@ -65,3 +65,17 @@ def test_an_interrupted_fit_stores_nothing_and_no_store_writes_nothing(problem, 
     assert fit_store.active() is None
     fit_structure(structure, runs, estimate_ic=False, max_iterations=2, uncertainty=False)
     assert list(tmp_path.rglob("*.json")) == []
+
+
+def test_an_input_the_digest_does_not_know_is_fitted_not_stored(problem, tmp_path: Path,  # noqa: F811
+                                                                monkeypatch) -> None:
+    structure, runs = problem
+
+    def unknown(**inputs):
+        raise TypeError("fit_store: cannot digest a Thing")
+
+    monkeypatch.setattr(fit_store, "fit_key", unknown)
+    with fit_store.using(tmp_path / "fits"):
+        res = fit_structure(structure, runs, estimate_ic=False, max_iterations=2, uncertainty=False)
+    assert res.fit.iterations >= 1
+    assert list((tmp_path / "fits").glob("*")) == []
