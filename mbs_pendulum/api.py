@@ -23,7 +23,8 @@ if TYPE_CHECKING:  # the heavy modules load on first use (``import mbs_pendulum`
     from .simulation import RunResult
 
 EXAMPLES = ("example-rig",)
-#: close-loop's store of finished fits inside its output folder (``ident.fit_store``)
+#: identify's and close-loop's store of finished fits inside the output folder
+#: (``ident.fit_store.FOLDER``)
 FITS = "fits"
 
 
@@ -106,15 +107,18 @@ def identify(data: "ExperimentSet | str | Path", model: "ChainConfig | str | Pat
         The starting model and its structure; default the equation-error start from the
         data alone (``ident.data_start``).
     out : str or Path, optional
-        Folder for ``final_model.yaml``, ``report.json``, ``report.md``, figures and the
-        checkpoint; default a temporary folder, removed afterwards.
+        Folder for ``identified_model.yaml``, ``report.json``, ``report.md``, figures and
+        ``fits/``, every finished fit (``ident.fit_store``): a run interrupted and started
+        again with ``resume=True`` replays them, redoes the cut fit from its start and
+        reaches the uninterrupted answer; default a temporary folder, removed afterwards.
     fit_runs : list of str, optional
         The runs fitted (default all).
     overrides : dict, optional
         Dotted paths to values applied to the starting model (as ``--set``).
     **options
         Passed to ``ident.identify.identify``: ``optimizer``, ``starts``, ``spread``,
-        ``seed``, ``workers``, ``scheduler``, ``horizon_s`` [s], ``drive_timing``, ``quiet``.
+        ``seed``, ``workers``, ``scheduler``, ``horizon_s`` [s], ``drive_timing``, ``quiet``,
+        ``resume``.
 
     Returns
     -------

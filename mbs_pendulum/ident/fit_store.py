@@ -3,7 +3,9 @@ answer of the uninterrupted one.
 
 ``close-loop`` runs dozens of fits (horizon stages, screening re-fits in worker processes,
 re-fits from several starts, backward steps, discovery); its decisions depend on all of
-them. Inside ``using(folder)``, ``fit_structure`` looks up every fit by the digest of its
+them. ``identify`` runs one fit per horizon stage (and the polish of a multistart), and
+its later stages decide on the earlier fits. Both keep the store in ``OUT/fits``
+(``FOLDER``). Inside ``using(folder)``, ``fit_structure`` looks up every fit by the digest of its
 inputs (``fit_key``: the structure's parameters and terms, every run's samples and state
 guess, the starting point, the optimizer and its settings) in ``folder/<digest>.json``
 and returns the stored ``FitResult`` instead of fitting again; a fit that finishes is
@@ -23,6 +25,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import re
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
@@ -31,26 +34,49 @@ import numpy as np
 
 from .optimizers import FitResult
 
-#: the folder fits are stored in (None: not stored)
-_STORE: dict[str, Path | None] = {"dir": None}
+#: the store's folder inside a command's output folder
+FOLDER = "fits"
+#: the folder fits are stored in (None: not stored), and the fits replayed from it so far
+_STORE: dict[str, Any] = {"dir": None, "replayed": 0}
+#: the names of the store's files (``save``: the digest's first 32 hex digits; a write in progress)
+_NAME = re.compile(r"[0-9a-f]{32}\.json(\.\d+\.tmp)?")
 
 
 @contextmanager
 def using(folder: str | Path | None) -> Iterator[None]:
     """Store and replay finished fits in ``folder`` (created) while the block runs."""
-    previous = _STORE["dir"]
+    previous = dict(_STORE)
     if folder is not None:
         Path(folder).mkdir(parents=True, exist_ok=True)
-    _STORE["dir"] = None if folder is None else Path(folder)
+    _STORE.update(dir=None if folder is None else Path(folder), replayed=0)
     try:
         yield
     finally:
-        _STORE["dir"] = previous
+        _STORE.update(previous)
 
 
 def active() -> Path | None:
     """The store's folder, or None."""
     return _STORE["dir"]
+
+
+def replayed() -> int:
+    """How many fits the active store has replayed since ``using`` began (0 without a store)."""
+    return int(_STORE["replayed"]) if _STORE["dir"] is not None else 0
+
+
+def clear(folder: str | Path) -> int:
+    """Remove the stored fits from ``folder`` (only the store's own files; a missing folder
+    is empty): a run that does not resume starts from no fits. Returns how many were removed."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return 0
+    gone = 0
+    for p in folder.iterdir():
+        if p.is_file() and _NAME.fullmatch(p.name):
+            p.unlink()
+            gone += 1
+    return gone
 
 
 def _feed(h: "hashlib._Hash", obj: Any) -> None:
@@ -109,6 +135,7 @@ def load(key: str) -> FitResult | None:
         return None
     if doc.get("key") != key:
         return None
+    _STORE["replayed"] += 1
     return FitResult(np.array(doc["z"], float), float(doc["fcr"]), doc["method"], float(doc["evaluations"]),
                      float(doc["seconds"]), int(doc["iterations"]), list(doc["history"]), str(doc["message"]))
 

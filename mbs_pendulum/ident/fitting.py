@@ -134,7 +134,7 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
     budget = {"max_iterations": max_iterations} if optimizer == "least_squares" else {
         "max_evaluations": kw.pop("max_evaluations", 2000.0)}
     key = None
-    if checkpoint is None and fit_store.active() is not None:  # close-loop: finished fits replayed on resume
+    if checkpoint is None and fit_store.active() is not None:  # identify, close-loop: replayed on resume
         try:
             key = fit_store.fit_key(structure=structure, runs=runs, optimizer=optimizer, budget=budget, kw=kw,
                                     estimate_ic=estimate_ic, z0=np.asarray(z0, float), jacobian=jacobian)

@@ -1,7 +1,19 @@
 """`identify`: fit a model structure to an experiment folder and write the results.
 
 Outputs in DIR: ``identified_model.yaml`` (accepted by `simulate`), ``report.json``,
-``report.md``, figures, and ``checkpoint.json`` (for ``--resume``).
+``report.md``, figures, and ``fits/`` (every finished fit, ``fit_store``, for ``--resume``).
+
+Resume. Every fit ``identify`` makes (each horizon stage's, the polish of a multistart)
+is stored in ``DIR/fits`` under the digest of its inputs and replayed by ``--resume``; the
+fit that was cut is redone from its start, and the multistart's finished starts come from
+``DIR/multistart.jsonl``, a cut one is redone from its start. Everything else (the
+equation-error start, the noise floor, the predictability horizons and the segments'
+state fits of ``shooting.plan_stages``) is a deterministic recomputation, 1-2 s on
+``example-rig``. The resumed run thus takes the uninterrupted run's decisions on the same
+fits and writes the same report, bit for bit apart from wall times. (Resuming a fit from
+its last iterate, as ``fit_structure(checkpoint=, resume=True)`` does for a single fit,
+restarts scipy's TRF with a fresh trust radius: it ends near, not at, the uninterrupted
+fit's point, and a later stage's decision can change.)
 """
 
 from __future__ import annotations
@@ -14,6 +26,7 @@ import numpy as np
 
 from ..config import ChainConfig
 from ..data import ExperimentSet
+from . import fit_store
 from .fitting import (
     IdentificationResult,
     build_structure,
@@ -35,7 +48,8 @@ def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: 
     log-normal scatters of the free parameters by ``spread``, fitted as parallel jobs on
     ``workers`` processes or the Dask ``scheduler``); the best one is polished and reported.
     ``horizon_s``: multiple-shooting horizon [s]; None: chosen from the data by continuation
-    (``shooting.plan_stages``; each stage checkpoints to ``checkpoint_stage<k>.json``).
+    (``shooting.plan_stages``). ``resume``: replay the fits stored in ``out/fits`` (the
+    module docstring); without it the store is emptied first.
     ``drive_timing``: "estimated" or "zoh" (``drive_timing``). ``data_start``: the report of
     the equation-error start, when the start came from the data (report.json ``start``)."""
     from .report import write_identification_outputs
@@ -58,7 +72,6 @@ def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: 
         nonlocal summary
         stage["k"] += 1
         z0 = None
-        res_resume = resume
         if starts > 1 and stage["k"] == 1:
             from .multistart import run_multistart
             from .multistart import summary as multistart_summary
@@ -67,14 +80,21 @@ def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: 
                                      spread, seed, workers, scheduler, resume, quiet)
             summary = multistart_summary(records)
             z0 = np.array(records[0]["z"], float)
-            res_resume = False  # the polish starts from the best start, not from an older checkpoint
-        return fit_structure(s, runs, optimizer, ident.max_iterations, estimate_ic,
-                             out / f"checkpoint_stage{stage['k']}.json", res_resume,
-                             None if quiet else print_progress(), z0=z0, jacobian=ident.jacobian)
+        before = fit_store.replayed()
+        # no checkpoint: the fit goes through the store (stored when it finishes, replayed on resume)
+        res = fit_structure(s, runs, optimizer, ident.max_iterations, estimate_ic, None, False,
+                            None if quiet else print_progress(), z0=z0, jacobian=ident.jacobian)
+        if fit_store.replayed() > before:
+            say(f"    fit replayed from {fits}: F_cr {res.fcr:.6e} rad^2 ({res.fit.iterations} iterations)")
+        return res
 
-    # multistart fits at one horizon (the start model's), so that its starts compare
-    res, runs, plan = plan_stages(structure, data, run_names, rate, floor, fit, horizon_s, drive_timing, say=say,
-                                  max_stages=1 if starts > 1 else 3, jacobian=ident.jacobian)
+    fits = out / fit_store.FOLDER
+    if not resume:
+        fit_store.clear(fits)
+    with fit_store.using(fits):
+        # multistart fits at one horizon (the start model's), so that its starts compare
+        res, runs, plan = plan_stages(structure, data, run_names, rate, floor, fit, horizon_s, drive_timing,
+                                      say=say, max_stages=1 if starts > 1 else 3, jacobian=ident.jacobian)
     res.notes = notes + [plan.describe()]
     res.plan = plan
     res.data_start = data_start

@@ -4,10 +4,12 @@ Start 0 is the configured model; start k >= 1 multiplies every free model parame
 exp(spread * N(0, 1)) (a log-normal scatter, ``spread`` = 0.3 -> ~30 %; signs kept, clipped
 into the bounds), with the initial states of the runs taken from the data. Each start is
 one job of ``mbs_pendulum.executors.map_tasks`` (local processes, or Dask with a scheduler
-address), fitted with the configured optimiser and iteration budget, its checkpoint in
-``OUT/multistart/start<k>.json``; every finished start is appended to
-``OUT/multistart.jsonl`` (one JSON line: start, F_cr [rad^2], evaluations, seconds, the
-fitted model parameters), so a rerun with ``--resume`` only fits the starts not yet done.
+address), fitted with the configured optimiser and iteration budget; every finished start
+is appended to ``OUT/multistart.jsonl`` (one JSON line: start, F_cr [rad^2], evaluations,
+seconds, the fitted model parameters and the whole fitted vector, exact through JSON), so
+a rerun with ``--resume`` only fits the starts not yet done. A start cut part way is
+redone from its start (no checkpoint: a fit resumed from its last iterate takes other
+steps), so the resumed multistart ranks the same fits as an uninterrupted one.
 
 ``summary`` compares the finished starts: the best F_cr, how many starts reached it within
 1 % (the same basin), and the relative spread of each parameter over those (a parameter
@@ -44,11 +46,11 @@ def start_points(problem: IdentificationProblem, n_starts: int, spread: float = 
 
 
 def fit_start(structure, runs: list[RunData], optimizer: str, max_iterations: int, estimate_ic: bool,
-              z0: np.ndarray, k: int, checkpoint: str, resume: bool) -> dict:
+              z0: np.ndarray, k: int) -> dict:
     """One start (a job): fit without uncertainty; a JSON-able record."""
     from .fitting import fit_structure
 
-    res = fit_structure(structure, runs, optimizer, max_iterations, estimate_ic, Path(checkpoint), resume,
+    res = fit_structure(structure, runs, optimizer, max_iterations, estimate_ic, None, False,
                         None, z0=np.asarray(z0, float), uncertainty=False)
     return {"start": k, "fcr": res.fcr, "evaluations": res.fit.evaluations, "seconds": res.fit.seconds,
             "values": {p.name: res.values[p.name] for p in structure.free}, "z": res.fit.z.tolist()}
@@ -71,13 +73,12 @@ def run_multistart(structure, runs: list[RunData], optimizer: str, max_iteration
     problem = IdentificationProblem(structure, runs, estimate_initial_conditions=estimate_ic)
     starts = start_points(problem, n_starts, spread, seed)
     log = out / LOG
-    (out / "multistart").mkdir(parents=True, exist_ok=True)
     done = read_log(log) if resume else []
     if not resume and log.exists():
         log.unlink()
     have = {r["start"] for r in done}
-    jobs = [(structure, runs, optimizer, max_iterations, estimate_ic, starts[k], k,
-             str(out / "multistart" / f"start{k}.json"), resume) for k in range(n_starts) if k not in have]
+    jobs = [(structure, runs, optimizer, max_iterations, estimate_ic, starts[k], k)
+            for k in range(n_starts) if k not in have]
     if not quiet and jobs:
         print(f"multistart: {len(jobs)} of {n_starts} starts to fit ({len(done)} done)", file=sys.stderr, flush=True)
     # in batches of the worker count, so that finished starts reach the log (and survive an
