@@ -115,36 +115,3 @@ def test_close_loop_stops_with_its_workers(sig: signal.Signals, tmp_path: Path) 
     _interrupt(p, sig, kids)  # its workers are stopped, not waited for
     assert not any(_alive(k) for k in kids)
 
-
-def _unfinished_checkpoint(out: Path) -> bool:
-    for ck in out.glob("checkpoint_stage*.json"):
-        try:
-            doc = json.loads(ck.read_text())
-        except (OSError, ValueError):
-            continue
-        if not doc.get("finished") and doc.get("iterations", 0) >= 2:
-            return True
-    return False
-
-
-@pytest.mark.parametrize("sig", [pytest.param(signal.SIGINT, marks=pytest.mark.slow), signal.SIGTERM],
-                         ids=["SIGINT", "SIGTERM"])
-def test_identify_resumes_from_its_checkpoint(sig: signal.Signals, tmp_path: Path) -> None:
-    out = tmp_path / "cut"
-    p = cli_process(["identify", "example-rig", "--out", out])
-    _wait_for(lambda: _unfinished_checkpoint(out) or p.poll() is not None, what="a fit in progress")
-    if p.poll() is not None:
-        out_, err = p.communicate()
-        assert p.returncode == 0, err
-        pytest.skip("the fit finished before it could be interrupted (machine too fast for this check)")
-    _interrupt(p, sig, set())
-    assert not (out / "report.json").exists()
-    before = {ck.name: json.loads(ck.read_text()) for ck in out.glob("checkpoint_stage*.json")}
-    cut = {k: d["history"] for k, d in before.items() if not d.get("finished")}
-    assert cut
-    q = cli_process(["identify", "example-rig", "--out", out, "--resume"])
-    assert q.wait(timeout=600) == 0, q.communicate()
-    assert "fcr" in json.loads((out / "report.json").read_text())
-    for name, history in cut.items():  # resumed from the checkpoint: nothing computed is lost
-        after = json.loads((out / name).read_text())
-        assert after["finished"] and after["history"][:len(history)] == history

@@ -79,3 +79,20 @@ def test_an_input_the_digest_does_not_know_is_fitted_not_stored(problem, tmp_pat
         res = fit_structure(structure, runs, estimate_ic=False, max_iterations=2, uncertainty=False)
     assert res.fit.iterations >= 1
     assert list((tmp_path / "fits").glob("*")) == []
+
+
+def test_clear_removes_only_the_stores_files_and_replays_are_counted(problem, tmp_path: Path) -> None:  # noqa: F811
+    structure, runs = problem
+    fits = tmp_path / "fits"
+    kw = dict(estimate_ic=False, max_iterations=2, uncertainty=False)
+    with fit_store.using(fits):
+        fit_structure(structure, runs, **kw)
+        assert fit_store.replayed() == 0
+        fit_structure(structure, runs, **kw)
+        assert fit_store.replayed() == 1
+    assert fit_store.replayed() == 0  # no store active
+    (fits / "notes.json").write_text("{}")
+    (fits / f"{'0' * 32}.json.123.tmp").write_text("")  # a write cut part way
+    assert fit_store.clear(fits) == 2
+    assert [p.name for p in fits.iterdir()] == ["notes.json"]
+    assert fit_store.clear(tmp_path / "none") == 0

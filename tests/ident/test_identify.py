@@ -152,6 +152,28 @@ def test_multistart_identification_resumes(rig_data: Path, tmp_path: Path) -> No
     assert doc["multistart"]["best_fcr"] == pytest.approx(min(r["fcr"] for r in log))
 
 
+def test_identify_replays_its_fits_on_resume_only(rig_data: Path, tmp_path: Path, monkeypatch) -> None:
+    """identify stores its fits in OUT/fits: with resume they are replayed (no fitting, the
+    same point bit for bit), without it the store is emptied and everything fitted again."""
+    from mbs_pendulum.ident import optimizers
+
+    cfg = load_config("c1", {**PERTURBED, "identification.max_iterations": 4})
+    data = read_experiments(rig_data)
+    calls = []
+    fit = optimizers.OPTIMIZERS["least_squares"]
+    monkeypatch.setitem(optimizers.OPTIMIZERS, "least_squares", lambda *a, **k: calls.append(1) or fit(*a, **k))
+    opts = dict(quiet=True, drive_timing="zoh", horizon_s=1.0)
+    first = identify(cfg, data, tmp_path, **opts)
+    fitted = len(calls)
+    assert fitted >= 1 and len(list((tmp_path / "fits").glob("*.json"))) == fitted
+    again = identify(cfg, data, tmp_path, resume=True, **opts)
+    assert len(calls) == fitted  # replayed
+    np.testing.assert_array_equal(again.fit.z, first.fit.z)
+    assert again.fcr == first.fcr
+    identify(cfg, data, tmp_path, **opts)
+    assert len(calls) == 2 * fitted  # not resumed: fitted afresh
+
+
 def test_continuous_drive_from_the_data_alone(tmp_path: Path) -> None:
     """A drive whose switches fall between samples (random phase per run), no starting model:
     the equation-error start, the estimated switch instants (with their fitted shifts) and the

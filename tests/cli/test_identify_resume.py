@@ -1,0 +1,97 @@
+"""identify cut by kill PID or Ctrl-C and continued with --resume writes the uninterrupted
+run's report (issue 13): every finished fit is replayed from OUT/fits (``ident.fit_store``),
+the fit that was cut is redone from its start, so F_cr and every parameter are bit-identical."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+from pathlib import Path
+
+import pytest
+
+from .conftest import cli_process
+from .test_close_loop_resume import _numbers
+from .test_interrupts import EXIT
+
+ARGV = ["identify", "example-rig"]
+#: where the run is cut: (the stderr line after which to look, the line to send the signal at)
+CUTS = {"mid-fit": ("horizon stage 1", "iteration    3"),  # stage 1's fit, 3 of its 19 iterations done
+        "after-fit": ("horizon stage 2", "horizon stage 2")}  # stage 1's fit stored, stage 2 deciding
+
+
+def _differences(a: dict, b: dict) -> list[str]:
+    """The leaves of two report.json documents that differ at all, wall times aside (the
+    ``seconds`` fields, the note's "in X s")."""
+    la, lb = dict(_numbers(a)), dict(_numbers(b))
+    bad = [f"{k}: only in one" for k in sorted(set(la) ^ set(lb))]
+    for k in sorted(set(la) & set(lb)):
+        x, y = la[k], lb[k]
+        if k.endswith(".seconds"):
+            continue
+        if isinstance(x, str) and isinstance(y, str):
+            x, y = (re.sub(r" in [0-9.]+ s\.", " in <wall> s.", v) for v in (x, y))
+        if x != y:
+            bad.append(f"{k}: {x!r} vs {y!r}")
+    return bad
+
+
+def _cut(out: Path, sig: signal.Signals, after: str, at: str) -> str | None:
+    """Run identify into out and send sig at the first stderr line holding ``at`` that comes
+    with or after one holding ``after``; its stderr, or None if it finished first."""
+    p = cli_process([*ARGV, "--out", out])
+    seen, armed = [], False
+    while line := p.stderr.readline():
+        seen.append(line)
+        armed = armed or after in line
+        if armed and at in line:
+            p.send_signal(sig)
+            break
+    err = "".join(seen) + p.stderr.read()
+    p.stdout.read()
+    p.wait(timeout=60)
+    if p.returncode == 0:
+        return None
+    assert p.returncode == EXIT[sig], err
+    assert "Traceback" not in err, err
+    return err
+
+
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("identify") / "whole"
+    p = cli_process([*ARGV, "--out", out, "--quiet"])
+    _, err = p.communicate(timeout=600)
+    assert p.returncode == 0, err
+    return out
+
+
+@pytest.mark.parametrize("cut", CUTS)
+# ~11 s a case: Ctrl-C in the slow run (the default run keeps kill PID at both cuts)
+@pytest.mark.parametrize("sig", [signal.SIGTERM, pytest.param(signal.SIGINT, marks=pytest.mark.slow)],
+                         ids=["SIGTERM", "SIGINT"])
+def test_identify_resumes_to_the_uninterrupted_report(sig: signal.Signals, cut: str, whole: Path,
+                                                      tmp_path: Path) -> None:
+    out = tmp_path / "cut"
+    if _cut(out, sig, *CUTS[cut]) is None:
+        pytest.skip("identify finished before it could be interrupted (machine too fast for this check)")
+    assert not (out / "report.json").exists()
+    fits = out / "fits"
+    stored = {f.name: f.read_bytes() for f in fits.glob("*.json")}
+    assert len(stored) == (0 if cut == "mid-fit" else 1)  # a cut fit stores nothing
+    q = cli_process([*ARGV, "--out", out, "--resume"])
+    _, err = q.communicate(timeout=600)
+    assert q.returncode == 0, err
+    for name, data in stored.items():  # replayed, not fitted again
+        assert (fits / name).read_bytes() == data
+    if cut == "after-fit":
+        assert "fit replayed from" in err and "iteration " not in err, err  # no progress line
+    else:
+        assert "iteration    1 " in err and "fit replayed" not in err, err  # redone from its start
+    a, b = (json.loads((d / "report.json").read_text()) for d in (whole, out))
+    assert a["fcr"] == b["fcr"]  # bit-identical, as the parameters and the rest
+    assert [p["value"] for p in a["parameters"]] == [p["value"] for p in b["parameters"]]
+    assert _differences(a, b) == []
+    assert (whole / "identified_model.yaml").read_bytes() == (out / "identified_model.yaml").read_bytes()
+
