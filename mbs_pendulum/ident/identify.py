@@ -8,12 +8,13 @@ is stored in ``DIR/fits`` under the digest of its inputs and replayed by ``--res
 fit that was cut is redone from its start, and the multistart's finished starts come from
 ``DIR/multistart.jsonl``, a cut one is redone from its start. Everything else (the
 equation-error start, the noise floor, the predictability horizons and the segments'
-state fits of ``shooting.plan_stages``) is a deterministic recomputation, 1-2 s on
-``example-rig``. The resumed run thus takes the uninterrupted run's decisions on the same
-fits and writes the same report, bit for bit apart from wall times. (Resuming a fit from
-its last iterate, as ``fit_structure(checkpoint=, resume=True)`` does for a single fit,
-restarts scipy's TRF with a fresh trust radius: it ends near, not at, the uninterrupted
-fit's point, and a later stage's decision can change.)
+state fits of ``shooting.plan_stages``) is a deterministic recomputation: on
+``example-rig`` 0.9 s of horizons and 0.75 s of segment-state fits against 2.2 s for the
+stage fit. The resumed run takes the uninterrupted run's decisions on the same fits and
+writes the same report, bit for bit apart from wall times. (Resuming a fit from its last
+iterate, as ``fit_structure(checkpoint=, resume=True)`` does for a single fit, restarts
+scipy's TRF with a fresh trust radius: it ends near, not at, the uninterrupted fit's
+point, and a later stage's decision can change.)
 """
 
 from __future__ import annotations

@@ -95,3 +95,33 @@ def test_identify_resumes_to_the_uninterrupted_report(sig: signal.Signals, cut: 
     assert _differences(a, b) == []
     assert (whole / "identified_model.yaml").read_bytes() == (out / "identified_model.yaml").read_bytes()
 
+
+
+@pytest.mark.slow
+def test_multistart_resumes_to_the_uninterrupted_report(tmp_path: Path) -> None:
+    """Cut after start 0 of two: start 0 comes from multistart.jsonl, start 1 is fitted from
+    its start, the polish of the best start as in the uninterrupted run."""
+    argv = [*ARGV, "--starts", "2", "--workers", "1"]
+    whole = tmp_path / "whole"
+    p = cli_process([*argv, "--out", whole, "--quiet"])
+    _, err = p.communicate(timeout=600)
+    assert p.returncode == 0, err
+    out = tmp_path / "cut"
+    p = cli_process([*argv, "--out", out])
+    while line := p.stderr.readline():
+        if "multistart: start   0" in line:
+            p.send_signal(signal.SIGTERM)
+            break
+    err = p.stderr.read()
+    p.stdout.read()
+    if p.wait(timeout=60) == 0:
+        pytest.skip("identify finished before it could be interrupted")
+    assert p.returncode == EXIT[signal.SIGTERM] and "Traceback" not in err, err
+    assert [json.loads(s)["start"] for s in (out / "multistart.jsonl").read_text().splitlines()] == [0]
+    q = cli_process([*argv, "--out", out, "--resume"])
+    _, err = q.communicate(timeout=600)
+    assert q.returncode == 0, err
+    assert "1 of 2 starts to fit (1 done)" in err, err
+    a, b = (json.loads((d / "report.json").read_text()) for d in (whole, out))
+    assert a["fcr"] == b["fcr"] and _differences(a, b) == []
+    assert (whole / "identified_model.yaml").read_bytes() == (out / "identified_model.yaml").read_bytes()
