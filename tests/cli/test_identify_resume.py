@@ -125,3 +125,42 @@ def test_multistart_resumes_to_the_uninterrupted_report(tmp_path: Path) -> None:
     a, b = (json.loads((d / "report.json").read_text()) for d in (whole, out))
     assert a["fcr"] == b["fcr"] and _differences(a, b) == []
     assert (whole / "identified_model.yaml").read_bytes() == (out / "identified_model.yaml").read_bytes()
+
+
+@pytest.mark.slow
+def test_a_later_stage_cut_replays_the_earlier_one(tmp_path: Path) -> None:
+    """A virtual rig whose second horizon stage fits again: cut at that fit's iteration 2,
+    stage 1's fit is replayed, stage 2's redone from its start, the report as uninterrupted."""
+    from mbs_pendulum.config import load_config
+    from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig
+
+    d = RigDesign(periodic_hz=(0.35, 0.6), record_s=6.0, transient_s=100.0, decaying_record_s=8.0,
+                  sample_rate_hz=50.0, max_shift_hz=0.0, seed=3)
+    rig = write_virtual_rig(load_config("c1"), tmp_path / "rig", d)
+    argv = ["identify", rig, "--set", "identification.sample_rate_hz=50"]
+    whole = tmp_path / "whole"
+    p = cli_process([*argv, "--out", whole])
+    _, err = p.communicate(timeout=600)
+    assert p.returncode == 0, err
+    assert err.count("iteration    1 ") == 2, err  # two stages fitted
+    out = tmp_path / "cut"
+    p = cli_process([*argv, "--out", out])
+    armed = False
+    while line := p.stderr.readline():
+        armed = armed or "horizon stage 2" in line
+        if armed and "iteration    2 " in line:
+            p.send_signal(signal.SIGTERM)
+            break
+    err = p.stderr.read()
+    p.stdout.read()
+    if p.wait(timeout=60) == 0:
+        pytest.skip("identify finished before it could be interrupted")
+    assert p.returncode == EXIT[signal.SIGTERM] and "Traceback" not in err, err
+    assert len(list((out / "fits").glob("*.json"))) == 1  # stage 1's
+    q = cli_process([*argv, "--out", out, "--resume"])
+    _, err = q.communicate(timeout=600)
+    assert q.returncode == 0, err
+    assert err.count("fit replayed from") == 1 and err.count("iteration    1 ") == 1, err
+    a, b = (json.loads((d / "report.json").read_text()) for d in (whole, out))
+    assert a["fcr"] == b["fcr"] and _differences(a, b) == []
+    assert (whole / "identified_model.yaml").read_bytes() == (out / "identified_model.yaml").read_bytes()
