@@ -5,14 +5,14 @@ answer of the uninterrupted one.
 re-fits from several starts, backward steps, discovery); its decisions depend on all of
 them. ``identify`` runs one fit per horizon stage (and the polish of a multistart), and
 its later stages decide on the earlier fits. Both keep the store in ``OUT/fits``
-(``FOLDER``). Inside ``using(folder)``, ``fit_structure`` looks up every fit by the digest of its
-inputs (``fit_key``: the structure's parameters and terms, every run's samples and state
-guess, the starting point, the optimizer and its settings) in ``folder/<digest>.json``
-and returns the stored ``FitResult`` instead of fitting again; a fit that finishes is
-stored (written atomically). The search is deterministic, so a resumed run replays the
-finished fits from the store and computes the rest exactly as the uninterrupted run did:
-the same answer, bit for bit. A fit interrupted part way is redone from its start (a
-least-squares fit resumed from its last iterate takes other steps, and a close-loop
+(``FOLDER``). Inside ``using(folder)``, ``fit_structure`` looks up every fit by the
+digest of its inputs (``fit_key``: the structure's parameters and terms, every run's
+samples and state guess, the starting point, the optimizer and its settings) in
+``folder/<digest>.json`` and returns the stored ``FitResult`` instead of fitting again; a
+fit that finishes is stored (written atomically). The search is deterministic, so a
+resumed run replays the finished fits from the store and computes the rest exactly as the
+uninterrupted run did: the same answer, bit for bit. A fit interrupted part way is redone
+from its start (a least-squares fit resumed from its last iterate takes other steps, and a
 decision downstream of it could change).
 
 The folder is a process-wide setting; worker processes started by fork
