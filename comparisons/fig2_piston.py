@@ -6,7 +6,10 @@ changes of the piston pin O3 per four-stroke cycle (720 deg of crank angle) afte
 cycle (``mbs_pendulum.analysis.piston_slap``). The figure is Fig. 2's picture: the pin's
 lateral position x_O3 against the crank angle psi1 over the last cycle, the side changes and
 impacts marked, with the cylinder pressure below. ``--sweep`` runs a grid of engine speeds and
-loads (imep) and draws where the count is six and where it is not. ``--json`` prints the numbers.
+loads (imep) and draws where the count is six and where it is not. ``--json`` prints the numbers,
+with the gas load also each slot point's passage from wall to wall about the firing TDC and
+the quasi-static sign changes of its wall force (``piston_side_force``; with a pin offset the
+piston rocks across: crown and skirt change walls at different crank angles).
 
     python comparisons/fig2_piston.py [--config piston] [--cycles 3] [--skip 1] [--json]
     python comparisons/fig2_piston.py --sweep [--rpm 1500 2500 3600] [--imep 3e5 9.4e5] --json
@@ -27,7 +30,9 @@ import numpy as np
 from mbs_pendulum.analysis.piston_slap import (
     SlapResult,
     at_operating_point,
+    quasi_static_sign_changes,
     run_slap,
+    wall_transfers,
     with_pin_offset,
     without_gas,
 )
@@ -47,8 +52,9 @@ def operating_point(cfg) -> dict:
     if law is None:
         return {"crank_speed_rpm_initial": rpm, "gas_load": False}
     p_max, th = law.peak_pressure()
-    return {"crank_speed_rpm_initial": rpm, "gas_load": True, "pin_offset_m": law.pin_offset_m, "imep_pa": law.imep_pa,
-            "heat_release_j": law.heat_release_j, "peak_pressure_pa": p_max,
+    return {"crank_speed_rpm_initial": rpm, "gas_load": True, "pressure": "law" if law.table is None else "table",
+            "pin_offset_m": law.pin_offset_m, "imep_pa": law.imep_pa,
+            "heat_release_j": law.heat_release_j if law.table is None else None, "peak_pressure_pa": p_max,
             "peak_pressure_crank_angle_deg": float(np.degrees(th)), "load_torque_nm": law.load_torque_nm,
             "indicated_work_j": law.indicated_work()}
 
@@ -57,6 +63,13 @@ def run_case(cfg, cycles: int, skip: int) -> tuple[SlapResult, dict]:
     t0 = time.perf_counter()
     res = run_slap(cfg, cycles=cycles, skip_cycles=skip)
     out = {"config": cfg.name, **operating_point(cfg), **res.summary(), "wall_s": time.perf_counter() - t0}
+    if cfg.model.loads is not None:
+        # the piston's passage from one wall to the other about the firing TDC, point by point,
+        # and the quasi-static wall forces' sign changes (ideal crank-slider, piston_side_force)
+        out["firing_tdc_wall_transfer_deg"] = {k: [round(a, 2) for a in v]
+                                               for k, v in wall_transfers(cfg, res, 330.0, 420.0).items()}
+        out["quasi_static_sign_change_deg"] = {k: [round(a, 2) for a in v]
+                                               for k, v in quasi_static_sign_changes(cfg).items()}
     return res, out
 
 
@@ -179,6 +192,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-plot", action="store_true")
     a = ap.parse_args(argv)
     cfg = with_pin_offset(a.config, 1e-3 * a.pin_offset_mm) if a.pin_offset_mm else load_config(a.config)
+    if a.sweep and cfg.model.loads is not None and cfg.model.loads.table is not None:
+        ap.error("--sweep varies the pressure law's load (imep): a pressure_table fixes it")
     res, out = run_case(cfg, a.cycles, a.skip)
     if not a.no_plot:
         OUT.mkdir(exist_ok=True)
