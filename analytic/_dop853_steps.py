@@ -10,7 +10,7 @@ import numpy as np
 from .dop853 import state_size
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"}, inline="always")
+@nb.njit(cache=True, error_model="numpy", _nrt=False, fastmath={"contract"})
 def stage_sum(K, s, y, h, out, n2):
     """out[i] = y[i] + h sum_{j<s} A[s, j] K[j, i], i < n2 (an int or a ``state_token``): the argument of stage s (0 <= s <= 15;
     s = 0 is y itself, s = 12 the step's end, A[12] = B)."""

@@ -30,8 +30,6 @@ import numpy as np
 MODULE_PATH = Path(__file__).with_name("_dop853_steps.py")
 #: numba options of every generated function
 JIT = 'cache=True, error_model="numpy", _nrt=False, fastmath={"contract"}'
-#: the stage sums are inlined into the stages' loops (a call per stage costs ~5 % of a step)
-JIT_INLINE = JIT + ', inline="always"'
 
 
 def _dot(row: np.ndarray, k: str = "K") -> str:
@@ -40,7 +38,7 @@ def _dot(row: np.ndarray, k: str = "K") -> str:
 
 
 def _stage_sum(A: np.ndarray) -> list[str]:
-    L = [f"@nb.njit({JIT_INLINE})", "def stage_sum(K, s, y, h, out, n2):",
+    L = [f"@nb.njit({JIT})", "def stage_sum(K, s, y, h, out, n2):",
          '    """out[i] = y[i] + h sum_{j<s} A[s, j] K[j, i], i < n2 (an int or a ``state_token``): the argument of stage s (0 <= s <= 15;',
          '    s = 0 is y itself, s = 12 the step\'s end, A[12] = B)."""',
          "    if s == 0:", "        for i in range(state_size(n2)):", "            out[i] = y[i]"]

@@ -146,15 +146,12 @@ def free_stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, n2):
     """``stages`` over the free field without effects (``rhs_free``): no array allocated,
     compiled without reference counting (the rows K_s are then views at no cost)."""
     for s in range(s0, s1):
-        if s == N_STAGES:
-            stage_sum(Kst, s, y, h, ynew, n2)
-            rhs_free(t + h, ynew, Kst[s], p)
-        else:
-            stage_sum(Kst, s, y, h, ytmp, n2)
-            rhs_free(t + C[s] * h, ytmp, Kst[s], p)
+        arg = ynew if s == N_STAGES else ytmp  # no reference count to take here
+        stage_sum(Kst, s, y, h, arg, n2)
+        rhs_free(t + C[s] * h, arg, Kst[s], p)
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy")
 def stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, work, G, act, beta, lam, n2):
     """Stages s0 <= s < s1 of the DOP853 step from (t, y) over the field with the active set,
 
@@ -162,9 +159,9 @@ def stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, work, G, act, beta, lam, n2):
 
     stage 12 (A[12] = B, C[12] = 1: the step's end) into ``ynew``, the others into ``ytmp``;
     n2 the state's size. The one place a step and its dense output evaluate the field (the
-    kernels are called from here only). Inlined into the stepping loop: a compiled call with
-    its dozen array arguments would cost two atomic reference-count operations per array.
-    Without effects and with no contact active, the stages are ``free_stages``."""
+    kernels are called from here only). Without effects and with no contact active, the
+    stages are ``free_stages`` (the stepping loop calls that directly for the free field: this
+    call's dozen array arguments cost two atomic reference-count operations each)."""
     if work is None:
         if G is None:
             free_stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, n2)
