@@ -23,6 +23,8 @@ and, beside it, independent calls (``rhs_ns_independent``, throughput):
     limit_ratio = t(analytic) / (rhs_calls * rhs_ns)
     limit_ratio_independent = t(analytic) / (rhs_calls * rhs_ns_independent)
 
+``same_tolerance``: the DOP853 implementations at one rtol (1e-7), beside the ladder's picks.
+
     python comparisons/bench_simulate.py [--json] [--target 1e-6]
 """
 
@@ -49,6 +51,8 @@ from mujoco_peer import mujoco_maker
 from simulate_peers import numbalsoda_makers, rhs_ns
 
 LADDER = [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]
+#: rtol of the same-tolerance comparison of the DOP853 implementations (atol 1e-2 rtol)
+SAME_TOLERANCE = 1e-7
 #: MuJoCo's fixed RK4 steps [s]
 STEP_LADDER = [8e-3, 4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4]
 
@@ -91,6 +95,14 @@ def best_time(fn, repeat: int) -> tuple[float, np.ndarray]:
         res = fn()
         best = min(best, time.thread_time() - t0)
     return best, res
+
+
+def at_tolerance(make, ref: np.ndarray, tol: float, repeat: int) -> dict:
+    """Time and error at one tolerance (after a warm-up run)."""
+    fn = make(tol)
+    fn()
+    sec, psi = best_time(fn, repeat)
+    return {"tolerance": tol, "seconds": sec, "max_err_rad": float(np.abs(psi - ref).max())}
 
 
 def at_target(name: str, make, ref: np.ndarray, target: float, repeat: int, ladder=LADDER) -> dict:
@@ -137,6 +149,12 @@ def main(argv: list[str] | None = None) -> int:
                            args.repeat),
     }
     peers = {}
+    # the same DOP853 at the same tolerance: the achieved error of this problem moves 5x with
+    # round-off (FMA grouping), which moves the ladder's pick by a decade; at one tolerance
+    # the two implementations do the same work
+    same = {"tolerance": SAME_TOLERANCE,
+            "analytic": at_tolerance(lambda tol: (lambda: integrate(m, x0, te, rtol=tol, atol=tol * 1e-2).psi), ref,
+                                     SAME_TOLERANCE, args.repeat)}
     makers = numbalsoda_makers(m, x0, te)
     if isinstance(makers, str):
         print(f"peers skipped: {makers}", file=sys.stderr)
@@ -145,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
             r = at_target(name, make, ref, args.target, args.repeat)
             peers[name] = {"seconds": r["seconds"], "max_err_rad": r["max_err_rad"], "tolerance": r["tolerance"],
                            "ratio": r["seconds"] / res["analytic"]["seconds"]}
+            q = at_tolerance(make, ref, SAME_TOLERANCE, args.repeat)
+            same[name] = {**q, "ratio": q["seconds"] / same["analytic"]["seconds"]}
     mj = mujoco_maker(m, x0, te)
     if isinstance(mj, str):
         print(f"MuJoCo peer skipped: {mj}", file=sys.stderr)
@@ -176,6 +196,7 @@ def main(argv: list[str] | None = None) -> int:
         "rhs_ns_independent": ns_ind,
         "limit_ratio": res["analytic"]["seconds"] / limit_s,
         "limit_ratio_independent": res["analytic"]["seconds"] / (run.n_fev * ns_ind * 1e-9),
+        "same_tolerance": same,
     }
     if args.json:
         print(json.dumps(out, indent=2))
@@ -187,6 +208,10 @@ def main(argv: list[str] | None = None) -> int:
         for k, r in peers.items():
             print(f"  {k:18s} tol {r['tolerance']:.0e}  {r['seconds'] * 1e3:9.2f} ms"
                   f"  max err {r['max_err_rad']:.2e} rad  ({r['ratio']:.2f} x analytic)")
+        for k, r in same.items():
+            if k != "tolerance":
+                print(f"  at rtol {SAME_TOLERANCE:.0e}: {k:18s} {r['seconds'] * 1e3:9.2f} ms  max err {r['max_err_rad']:.2e} rad"
+                      + (f"  ({r['ratio']:.2f} x analytic)" if "ratio" in r else ""))
         print(f"  analytic vs scipy: {out['analytic_speedup_vs_scipy']:.0f}x faster;"
               f" Exudyn: {out['exudyn_realtime_factor']:.0f}x real time")
         print(f"  analytic: {out['rhs_calls']} RHS calls x {ns:.0f} ns (chained) = {limit_s * 1e3:.2f} ms limit;"
