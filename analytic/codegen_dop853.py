@@ -10,12 +10,15 @@ evaluations (15 with the dense output),
 82 of the 120 coefficients A_sj (j < s) are non-zero, 8 of 13 in E3 and E5, 48 of 64 in D.
 Beside a ~70 ns field of the triple pendulum these sums are a large part of a step: on
 ``comparisons/bench_simulate.py``'s case (29 767 field calls), in a stand-alone copy of the
-stepping loop, 3.23 ms with the coefficients read from arrays, 2.76 ms with the non-zero
-ones as literals, 2.39 ms with fused multiply-adds on top (``fastmath={"contract"}``, no
-reassociation), and 2.86 ms for the last when the state's size is not known at compile
-time (``n2`` is then a ``dop853.state_token``). The coefficients are scipy's
-(``analytic.dop853`` takes them at import; a test checks every literal against them to the
-bit). The functions allocate nothing and are compiled without reference counting
+stepping loop, 3.23 ms with the coefficients read from arrays and 2.76 ms with the non-zero
+ones as literals, the state's size known at compile time (``n2`` a ``dop853.state_token``;
+2.86 ms without). The sums are evaluated in the order of the loops they replace (j
+ascending), so the results are bit-identical to them. Fused multiply-adds
+(``fastmath={"contract"}``) took the copy to 2.39 ms. They were left out because they change
+the last bits of every step, and round-off-sensitive checks then moved: a chaotic run's
+finite-time exponent and a discovery false positive on clean data. The coefficients are
+scipy's (``analytic.dop853`` takes them at import; a test checks every literal against them
+to the bit). The functions allocate nothing and are compiled without reference counting
 (``_nrt=False``: an array argument of a compiled call otherwise costs two atomic operations).
 
 Regenerate with ``python -m analytic.codegen`` (it writes this module's output too).
@@ -29,7 +32,7 @@ import numpy as np
 
 MODULE_PATH = Path(__file__).with_name("_dop853_steps.py")
 #: numba options of every generated function
-JIT = 'cache=True, error_model="numpy", _nrt=False, fastmath={"contract"}'
+JIT = 'cache=True, error_model="numpy", _nrt=False'
 
 
 def _dot(row: np.ndarray, k: str = "K") -> str:

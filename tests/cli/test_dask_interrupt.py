@@ -18,8 +18,13 @@ distributed = pytest.importorskip("distributed", reason="the dask extra (dask[di
 psutil = pytest.importorskip("psutil")
 
 
+#: steps per branch: enough that a branch is still running when the signal comes (at 40 the
+#: faster integrator let both branches finish between the check and the signal)
+STEPS = 400
+
+
 def _bif(out: Path, scheduler: str) -> list:
-    return ["bifurcation", "c1", "--param", "forcing.frequency_hz", "--range", "0.13", "0.14", "--steps", "40",
+    return ["bifurcation", "c1", "--param", "forcing.frequency_hz", "--range", "0.13", "0.14", "--steps", str(STEPS),
             "--transient", "80", "--samples", "3", "--both-directions", "--scheduler", scheduler, "--quiet",
             "--out", out]
 
@@ -52,7 +57,7 @@ def test_interrupt_cancels_the_tasks_running_on_a_local_cluster(sig: signal.Sign
         _wait_for(lambda: not any(client.processing().values()), 30, "the scheduler to drop the tasks")
         _wait_for(lambda: not any(_alive(q) for q in ran_on), 30, "the workers that ran the tasks to stop")
         n = (_lines(out / "up.jsonl"), _lines(out / "down.jsonl"))
-        assert n[0] < 40 and n[1] < 40
+        assert n[0] < STEPS and n[1] < STEPS
         time.sleep(3.0)  # a step takes ~0.2 s: a task still running would have written by now
         assert (_lines(out / "up.jsonl"), _lines(out / "down.jsonl")) == n
         # the cluster is still there for its other users: its nannies started fresh workers
