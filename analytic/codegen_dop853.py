@@ -9,7 +9,7 @@ evaluations (15 with the dense output),
 
 82 of the 120 coefficients A_sj (j < s) are non-zero, 8 of 13 in E3 and E5, 48 of 64 in D.
 Beside a ~70 ns field of the triple pendulum these sums are a large part of a step: on
-``comparisons/bench_simulate.py``'s case (29 767 field calls), in a stand-alone copy of the
+``comparisons/bench_simulate.py``'s case (29 977 field calls), in a stand-alone copy of the
 stepping loop, 3.23 ms with the coefficients read from arrays and 2.76 ms with the non-zero
 ones as literals, the state's size known at compile time (``n2`` a ``dop853.state_token``;
 2.86 ms without). The sums are evaluated in the order of the loops they replace (j
