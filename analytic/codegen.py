@@ -372,20 +372,23 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
 
 def main() -> None:
     try:
-        from . import codegen_dop853
+        from . import codegen_dop853, codegen_sensitivity
     except ImportError:  # run as a script (python analytic/codegen.py)
         import codegen_dop853  # type: ignore[no-redef]
+        import codegen_sensitivity  # type: ignore[no-redef]
 
     EFFECT_MODULE_PATH.write_text(effect_module_source())
     MODULE_PATH.write_text(module_source())
     codegen_dop853.main()
+    codegen_sensitivity.main()
     # numba checks only a cached function's own file: drop the compiled caches of the
     # project so callers of the kernels (integrator, variational equations) are recompiled
     root = MODULE_PATH.parent.parent
     stale = [f for pkg in ("analytic", "mbs_pendulum") for f in (root / pkg).rglob("__pycache__/*.nb[ic]")]
     for f in stale:
         f.unlink()
-    print(f"wrote {EFFECT_MODULE_PATH}, {MODULE_PATH} and {codegen_dop853.MODULE_PATH}; removed {len(stale)} cached numba files")
+    print(f"wrote {EFFECT_MODULE_PATH}, {MODULE_PATH}, {codegen_dop853.MODULE_PATH} and "
+          f"{codegen_sensitivity.MODULE_PATH}; removed {len(stale)} cached numba files")
 
 
 if __name__ == "__main__":

@@ -53,6 +53,8 @@ from .dop853 import C, N_STAGES, copy_into, copy_row, eval_dense_row, start_step
 from .dynamics import (ChainModel, base_size, force_jacobian, kernel_work, smooth_effects,
                        work_size)
 from .integrate import IntegrationError
+from .parameter_derivatives import parameter_forces
+from ._sensitivity_free import sensitivity_free
 
 TWO_OVER_PI = 2.0 / np.pi
 #: central-difference step in the scaled unknowns for d f / d p with effects on
@@ -61,56 +63,6 @@ DIRECTION_STEP = 1e-6
 #: the Jacobian at the identification's rtol 1e-9) and at the state's atol (a column of a
 #: weak parameter is small: its entries need the absolute bound)
 SENSITIVITY_RTOL_FACTOR = 1e3
-
-
-@nb.njit(cache=True, error_model="numpy")
-def parameter_forces(t, x, p, acc, work, Q):
-    """Q[:, e] = d r / d p_e - (d M / d p_e) alpha for the base entries e of p (see the module
-    docstring); entries that never enter (n, the lower triangle of K) are left as they are
-    (zero from the caller). work: the kernels' scratch after ``force_jacobian`` (cos psi at
-    3n^2 + 2n, sin psi at 3n^2 + 3n)."""
-    n = int(p[0])
-    nn = n * n
-    oK = 1
-    oMg = oK + nn
-    oT = oMg + n
-    oE = oT + n
-    oC = oE + n
-    oF = oC + n
-    wcp = 3 * nn + 2 * n
-    wsp = wcp + n
-    for i in range(n):
-        ci = work[wcp + i]
-        si = work[wsp + i]
-        Q[i, oK + i * n + i] = -acc[i]
-        for j in range(i + 1, n):
-            cj = work[wcp + j]
-            sj = work[wsp + j]
-            cd = ci * cj + si * sj
-            sd = si * cj - ci * sj
-            e = oK + i * n + j
-            Q[i, e] = -sd * x[n + j] * x[n + j] - cd * acc[j]
-            Q[j, e] = sd * x[n + i] * x[n + i] - cd * acc[i]
-        Q[i, oMg + i] = -si
-    prev = 0.0
-    for j in range(n):
-        v = x[n + j] - prev
-        prev = x[n + j]
-        ev = p[oE + j] * v
-        d_T = TWO_OVER_PI * np.arctan(ev)
-        d_eps = p[oT + j] * TWO_OVER_PI * v / (1.0 + ev * ev)
-        Q[j, oT + j] = -d_T
-        Q[j, oE + j] = -d_eps
-        Q[j, oC + j] = -v
-        if j > 0:
-            Q[j - 1, oT + j] = d_T
-            Q[j - 1, oE + j] = d_eps
-            Q[j - 1, oC + j] = v
-    ph = p[oF + 2] * t + p[oF + 3]
-    Q[0, oF] = 1.0
-    Q[0, oF + 1] = np.sin(ph)
-    Q[0, oF + 2] = p[oF + 1] * t * np.cos(ph)
-    Q[0, oF + 3] = p[oF + 1] * np.cos(ph)
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -204,6 +156,41 @@ def _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf):
             sensitivity_field(t + C[s] * h, ytmp, Kst[s], p, fx, V, m_p, rows, buf)
 
 
+@nb.njit(cache=True, error_model="numpy", _nrt=False)
+def _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p, rows, work, acc, Q):
+    """``_stages`` with the generated free field (``_sensitivity_free``, no effect on, n <=
+    MAX_UNROLLED), without reference counting; work, acc, Q: its scratch."""
+    ns = 2 * int(p[0])
+    m = (y.size - ns) // ns
+    for s in range(s0, s1):
+        if s == N_STAGES:
+            stage_sum(Kst, s, y, h, ynew, y.size)
+            sensitivity_free(t + h, ynew, Kst[s], p, m, m_p, V, rows, work, acc, Q)
+        else:
+            stage_sum(Kst, s, y, h, ytmp, y.size)
+            sensitivity_free(t + C[s] * h, ytmp, Kst[s], p, m, m_p, V, rows, work, acc, Q)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _field(t, y, out, p, fx, V, m_p, rows, buf):
+    """The variational field: the generated free one where fx is None (numba prunes by its
+    type), else ``sensitivity_field``."""
+    if fx is None:
+        ns = 2 * int(p[0])
+        sensitivity_free(t, y, out, p, (y.size - ns) // ns, m_p, V, rows, buf[0], buf[4], buf[5])
+    else:
+        sensitivity_field(t, y, out, p, fx, V, m_p, rows, buf)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _advance(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf):
+    """Stages s0 <= s < s1 by ``_stages_free`` where fx is None, else ``_stages``."""
+    if fx is None:
+        _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p, rows, buf[0], buf[4], buf[5])
+    else:
+        _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf)
+
+
 @nb.njit(cache=True, error_model="numpy")
 def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, m_p, rows, buf):
     """Advance y in place from t0 to t1, writing the samples t_eval in (t0, t1] (and t0 if
@@ -215,13 +202,13 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
     F = np.zeros((7, N))
     ytmp = np.empty(N)
     ynew = np.empty(N)
-    sensitivity_field(t0, y, Kst[0], p, fx, V, m_p, rows, buf)
+    _field(t0, y, Kst[0], p, fx, V, m_p, rows, buf)
     nfev = 1
     if h <= 0.0:
         h_, d1 = start_step_trial(y[:ns], Kst[0, :ns], rtol, atol)
         for i in range(N):
             ytmp[i] = y[i] + h_ * Kst[0, i]
-        sensitivity_field(t0 + h_, ytmp, F[0], p, fx, V, m_p, rows, buf)
+        _field(t0 + h_, ytmp, F[0], p, fx, V, m_p, rows, buf)
         nfev += 1
         h = start_step(y[:ns], Kst[0, :ns], F[0, :ns], h_, d1, rtol, atol)
     n_eval = t_eval.size
@@ -243,7 +230,7 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
             h = t1 - t
             last = True
         while True:
-            _stages(1, N_STAGES + 1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf)
+            _advance(1, N_STAGES + 1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf)
             nfev += N_STAGES
             err, finite = error_norm(Kst, y, ynew, h, rtol, atol, 0, ns)
             if N > ns:  # the sensitivities at SENSITIVITY_RTOL_FACTOR x rtol, the state's atol
@@ -259,7 +246,7 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
                 return h, i_out, nfev, (1 if finite else 2)
         t_new = t1 if last else t + h
         if i_out < n_eval and t_eval[i_out] <= t_new:
-            _stages(N_STAGES + 1, 16, t, y, h, Kst, ytmp, ytmp, p, fx, V, m_p, rows, buf)
+            _advance(N_STAGES + 1, 16, t, y, h, Kst, ytmp, ytmp, p, fx, V, m_p, rows, buf)
             nfev += 3
             dense_coefficients(h, y, ynew, Kst, F, N)
             while i_out < n_eval and t_eval[i_out] <= t_new:

@@ -67,21 +67,33 @@ def fit_initial_state(model: ChainModel, t: np.ndarray, psi: np.ndarray, x_guess
     x_guess = np.asarray(x_guess, float)[: 2 * n]
     scale = np.concatenate([np.full(n, 1e-2), np.full(n, 1e-1)])
 
+    covered = jacobian != "fd" and model.n_state == 2 * n and smooth_effects(model.packed(0.0))
+    last: dict[bytes, np.ndarray] = {}
+
     def resid(z: np.ndarray) -> np.ndarray:
+        last.clear()
         try:
-            sim = integrate(model, z * scale, tw, rtol=rtol, atol=atol, max_steps=200_000).psi
+            if covered:  # the states from the sensitivity run, its S kept for jac at the same z
+                x, S = integrate_sensitivity(model, z * scale, np.diag(scale), tw, rtol=rtol, atol=atol,
+                                             max_steps=200_000)
+                last[z.tobytes()] = S
+                sim = x[:, :n]
+            else:
+                sim = integrate(model, z * scale, tw, rtol=rtol, atol=atol, max_steps=200_000).psi
         except IntegrationError:
             return np.full(yw.size, 1.0)
         return (sim - yw).ravel()
 
     def jac(z: np.ndarray) -> np.ndarray:
-        try:
-            _, S = integrate_sensitivity(model, z * scale, np.diag(scale), tw, rtol=rtol, atol=atol, max_steps=200_000)
-        except IntegrationError:
-            return np.zeros((yw.size, 2 * n))
+        S = last.get(z.tobytes())
+        if S is None:
+            try:
+                _, S = integrate_sensitivity(model, z * scale, np.diag(scale), tw, rtol=rtol, atol=atol,
+                                             max_steps=200_000)
+            except IntegrationError:
+                return np.zeros((yw.size, 2 * n))
         return S[:, :n, :].reshape(yw.size, 2 * n)
 
-    covered = jacobian != "fd" and model.n_state == 2 * n and smooth_effects(model.packed(0.0))
     try:
         sol = least_squares(resid, x_guess / scale, jac=jac if covered else "2-point", method="lm", xtol=1e-10,
                             ftol=1e-12, max_nfev=40 if covered else 40 * (2 * n + 1))  # ~40 iterations
