@@ -4,18 +4,15 @@
 import numba as nb
 import numpy as np
 
-from .parameter_derivatives import parameter_forces
-
 TWO_OVER_PI = 2.0 / np.pi
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def sensitivity_free_1(t, y, out, p, m, m_p, V, rows, work, acc, Q):
+def sensitivity_free_1(t, y, out, p, m, m_p, V):
     """d/dt (x, S) of the 1-link chain, no effect on, into out (see the module docstring).
 
-    y = (x, S row-major (2n x m)); V (p.size x m_p): d p / d z of the first m_p columns,
-    rows: V's non-zero base rows; work (``dynamics.work_size(n)``), acc (n) and Q (n x
-    base_size(n)): scratch of ``parameter_derivatives.parameter_forces``, used when m_p > 0."""
+    y = (x, S row-major (2n x m)); V (p.size x m_p): d p / d z of the first m_p columns
+    (its base rows are read)."""
     w0 = y[1]
     c0 = np.cos(y[0])
     s0 = np.sin(y[0])
@@ -37,33 +34,31 @@ def sensitivity_free_1(t, y, out, p, m, m_p, V, rows, work, acc, Q):
     P0_0 = -p[2] * c0
     W0_0 = 0.0
     W0_0 -= sl0
-    if m_p > 0:  # Q = d r / d p - (d M / d p) alpha (parameter_forces reads cos, sin psi from work)
-        acc[0] = a0
-        work[5] = c0
-        work[6] = s0
-        parameter_forces(t, y, p, acc, work, Q)
+    if m_p > 0:  # the non-zero entries of Q
+        dT0 = TWO_OVER_PI * np.arctan(e0)
+        dE0 = p[3] * TWO_OVER_PI * u0 / (1.0 + e0 * e0)
+        ph = p[8] * t + p[9]
+        sph = np.sin(ph)
+        qcph = p[7] * np.cos(ph)
+        qtcph = qcph * t
     for c in range(m):
         S0 = y[2 + 0 * m + c]
         S1 = y[2 + 1 * m + c]
         out[2 + 0 * m + c] = S1
         b0 = P0_0 * S0 + W0_0 * S1
         if c < m_p:
-            for q in range(rows.size):
-                e = rows[q]
-                v = V[e, c]
-                b0 += Q[0, e] * v
+            b0 += (-a0) * V[1, c] + (-s0) * V[2, c] + (-dT0) * V[3, c] + (-dE0) * V[4, c] + (-u0) * V[5, c] + 1.0 * V[6, c] + sph * V[7, c] + qtcph * V[8, c] + qcph * V[9, c]
         f0 = (b0) * d0
         z0 = (f0) * d0
         out[2 + 1 * m + c] = z0
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def sensitivity_free_2(t, y, out, p, m, m_p, V, rows, work, acc, Q):
+def sensitivity_free_2(t, y, out, p, m, m_p, V):
     """d/dt (x, S) of the 2-link chain, no effect on, into out (see the module docstring).
 
-    y = (x, S row-major (2n x m)); V (p.size x m_p): d p / d z of the first m_p columns,
-    rows: V's non-zero base rows; work (``dynamics.work_size(n)``), acc (n) and Q (n x
-    base_size(n)): scratch of ``parameter_derivatives.parameter_forces``, used when m_p > 0."""
+    y = (x, S row-major (2n x m)); V (p.size x m_p): d p / d z of the first m_p columns
+    (its base rows are read)."""
     w0 = y[2]
     c0 = np.cos(y[0])
     s0 = np.sin(y[0])
@@ -71,8 +66,10 @@ def sensitivity_free_2(t, y, out, p, m, m_p, V, rows, work, acc, Q):
     c1 = np.cos(y[1])
     s1 = np.sin(y[1])
     k0_1 = p[2]
-    C0_1 = k0_1 * (c0 * c1 + s0 * s1)
-    S0_1 = k0_1 * (s0 * c1 - c0 * s1)
+    cd0_1 = c0 * c1 + s0 * s1
+    sd0_1 = s0 * c1 - c0 * s1
+    C0_1 = k0_1 * cd0_1
+    S0_1 = k0_1 * sd0_1
     r0 = -(p[5] * s0 + S0_1 * w1 * w1)
     r1 = -(p[6] * s1 - S0_1 * w0 * w0)
     u0 = w0
@@ -114,14 +111,17 @@ def sensitivity_free_2(t, y, out, p, m, m_p, V, rows, work, acc, Q):
     W0_0 -= sl1
     W0_1 += sl1
     W1_0 += sl1
-    if m_p > 0:  # Q = d r / d p - (d M / d p) alpha (parameter_forces reads cos, sin psi from work)
-        acc[0] = a0
-        work[16] = c0
-        work[18] = s0
-        acc[1] = a1
-        work[17] = c1
-        work[19] = s1
-        parameter_forces(t, y, p, acc, work, Q)
+    if m_p > 0:  # the non-zero entries of Q
+        qa0_1 = -sd0_1 * w1 * w1 - cd0_1 * a1
+        qb0_1 = sd0_1 * w0 * w0 - cd0_1 * a0
+        dT0 = TWO_OVER_PI * np.arctan(e0)
+        dE0 = p[7] * TWO_OVER_PI * u0 / (1.0 + e0 * e0)
+        dT1 = TWO_OVER_PI * np.arctan(e1)
+        dE1 = p[8] * TWO_OVER_PI * u1 / (1.0 + e1 * e1)
+        ph = p[15] * t + p[16]
+        sph = np.sin(ph)
+        qcph = p[14] * np.cos(ph)
+        qtcph = qcph * t
     for c in range(m):
         S0 = y[4 + 0 * m + c]
         S1 = y[4 + 1 * m + c]
@@ -132,11 +132,8 @@ def sensitivity_free_2(t, y, out, p, m, m_p, V, rows, work, acc, Q):
         out[4 + 1 * m + c] = S3
         b1 = P1_0 * S0 + W1_0 * S2 + P1_1 * S1 + W1_1 * S3
         if c < m_p:
-            for q in range(rows.size):
-                e = rows[q]
-                v = V[e, c]
-                b0 += Q[0, e] * v
-                b1 += Q[1, e] * v
+            b0 += (-a0) * V[1, c] + qa0_1 * V[2, c] + (-s0) * V[5, c] + (-dT0) * V[7, c] + dT1 * V[8, c] + (-dE0) * V[9, c] + dE1 * V[10, c] + (-u0) * V[11, c] + u1 * V[12, c] + 1.0 * V[13, c] + sph * V[14, c] + qtcph * V[15, c] + qcph * V[16, c]
+            b1 += qb0_1 * V[2, c] + (-a1) * V[4, c] + (-s1) * V[6, c] + (-dT1) * V[8, c] + (-dE1) * V[10, c] + (-u1) * V[12, c]
         f0 = (b0) * d0
         f1 = (b1 - L1_0 * f0) * d1
         z1 = (f1) * d1
@@ -146,12 +143,11 @@ def sensitivity_free_2(t, y, out, p, m, m_p, V, rows, work, acc, Q):
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def sensitivity_free_3(t, y, out, p, m, m_p, V, rows, work, acc, Q):
+def sensitivity_free_3(t, y, out, p, m, m_p, V):
     """d/dt (x, S) of the 3-link chain, no effect on, into out (see the module docstring).
 
-    y = (x, S row-major (2n x m)); V (p.size x m_p): d p / d z of the first m_p columns,
-    rows: V's non-zero base rows; work (``dynamics.work_size(n)``), acc (n) and Q (n x
-    base_size(n)): scratch of ``parameter_derivatives.parameter_forces``, used when m_p > 0."""
+    y = (x, S row-major (2n x m)); V (p.size x m_p): d p / d z of the first m_p columns
+    (its base rows are read)."""
     w0 = y[3]
     c0 = np.cos(y[0])
     s0 = np.sin(y[0])
@@ -162,14 +158,20 @@ def sensitivity_free_3(t, y, out, p, m, m_p, V, rows, work, acc, Q):
     c2 = np.cos(y[2])
     s2 = np.sin(y[2])
     k0_1 = p[2]
-    C0_1 = k0_1 * (c0 * c1 + s0 * s1)
-    S0_1 = k0_1 * (s0 * c1 - c0 * s1)
+    cd0_1 = c0 * c1 + s0 * s1
+    sd0_1 = s0 * c1 - c0 * s1
+    C0_1 = k0_1 * cd0_1
+    S0_1 = k0_1 * sd0_1
     k0_2 = p[3]
-    C0_2 = k0_2 * (c0 * c2 + s0 * s2)
-    S0_2 = k0_2 * (s0 * c2 - c0 * s2)
+    cd0_2 = c0 * c2 + s0 * s2
+    sd0_2 = s0 * c2 - c0 * s2
+    C0_2 = k0_2 * cd0_2
+    S0_2 = k0_2 * sd0_2
     k1_2 = p[6]
-    C1_2 = k1_2 * (c1 * c2 + s1 * s2)
-    S1_2 = k1_2 * (s1 * c2 - c1 * s2)
+    cd1_2 = c1 * c2 + s1 * s2
+    sd1_2 = s1 * c2 - c1 * s2
+    C1_2 = k1_2 * cd1_2
+    S1_2 = k1_2 * sd1_2
     r0 = -(p[10] * s0 + S0_1 * w1 * w1 + S0_2 * w2 * w2)
     r1 = -(p[11] * s1 - S0_1 * w0 * w0 + S1_2 * w2 * w2)
     r2 = -(p[12] * s2 - S0_2 * w0 * w0 - S1_2 * w1 * w1)
@@ -239,17 +241,23 @@ def sensitivity_free_3(t, y, out, p, m, m_p, V, rows, work, acc, Q):
     W1_1 -= sl2
     W1_2 += sl2
     W2_1 += sl2
-    if m_p > 0:  # Q = d r / d p - (d M / d p) alpha (parameter_forces reads cos, sin psi from work)
-        acc[0] = a0
-        work[33] = c0
-        work[36] = s0
-        acc[1] = a1
-        work[34] = c1
-        work[37] = s1
-        acc[2] = a2
-        work[35] = c2
-        work[38] = s2
-        parameter_forces(t, y, p, acc, work, Q)
+    if m_p > 0:  # the non-zero entries of Q
+        qa0_1 = -sd0_1 * w1 * w1 - cd0_1 * a1
+        qb0_1 = sd0_1 * w0 * w0 - cd0_1 * a0
+        qa0_2 = -sd0_2 * w2 * w2 - cd0_2 * a2
+        qb0_2 = sd0_2 * w0 * w0 - cd0_2 * a0
+        qa1_2 = -sd1_2 * w2 * w2 - cd1_2 * a2
+        qb1_2 = sd1_2 * w1 * w1 - cd1_2 * a1
+        dT0 = TWO_OVER_PI * np.arctan(e0)
+        dE0 = p[13] * TWO_OVER_PI * u0 / (1.0 + e0 * e0)
+        dT1 = TWO_OVER_PI * np.arctan(e1)
+        dE1 = p[14] * TWO_OVER_PI * u1 / (1.0 + e1 * e1)
+        dT2 = TWO_OVER_PI * np.arctan(e2)
+        dE2 = p[15] * TWO_OVER_PI * u2 / (1.0 + e2 * e2)
+        ph = p[24] * t + p[25]
+        sph = np.sin(ph)
+        qcph = p[23] * np.cos(ph)
+        qtcph = qcph * t
     for c in range(m):
         S0 = y[6 + 0 * m + c]
         S1 = y[6 + 1 * m + c]
@@ -264,12 +272,9 @@ def sensitivity_free_3(t, y, out, p, m, m_p, V, rows, work, acc, Q):
         out[6 + 2 * m + c] = S5
         b2 = P2_0 * S0 + W2_0 * S3 + P2_1 * S1 + W2_1 * S4 + P2_2 * S2 + W2_2 * S5
         if c < m_p:
-            for q in range(rows.size):
-                e = rows[q]
-                v = V[e, c]
-                b0 += Q[0, e] * v
-                b1 += Q[1, e] * v
-                b2 += Q[2, e] * v
+            b0 += (-a0) * V[1, c] + qa0_1 * V[2, c] + qa0_2 * V[3, c] + (-s0) * V[10, c] + (-dT0) * V[13, c] + dT1 * V[14, c] + (-dE0) * V[16, c] + dE1 * V[17, c] + (-u0) * V[19, c] + u1 * V[20, c] + 1.0 * V[22, c] + sph * V[23, c] + qtcph * V[24, c] + qcph * V[25, c]
+            b1 += qb0_1 * V[2, c] + (-a1) * V[5, c] + qa1_2 * V[6, c] + (-s1) * V[11, c] + (-dT1) * V[14, c] + dT2 * V[15, c] + (-dE1) * V[17, c] + dE2 * V[18, c] + (-u1) * V[20, c] + u2 * V[21, c]
+            b2 += qb0_2 * V[3, c] + qb1_2 * V[6, c] + (-a2) * V[9, c] + (-s2) * V[12, c] + (-dT2) * V[15, c] + (-dE2) * V[18, c] + (-u2) * V[21, c]
         f0 = (b0) * d0
         f1 = (b1 - L1_0 * f0) * d1
         f2 = (b2 - L2_0 * f0 - L2_1 * f1) * d2
@@ -282,12 +287,11 @@ def sensitivity_free_3(t, y, out, p, m, m_p, V, rows, work, acc, Q):
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def sensitivity_free_4(t, y, out, p, m, m_p, V, rows, work, acc, Q):
+def sensitivity_free_4(t, y, out, p, m, m_p, V):
     """d/dt (x, S) of the 4-link chain, no effect on, into out (see the module docstring).
 
-    y = (x, S row-major (2n x m)); V (p.size x m_p): d p / d z of the first m_p columns,
-    rows: V's non-zero base rows; work (``dynamics.work_size(n)``), acc (n) and Q (n x
-    base_size(n)): scratch of ``parameter_derivatives.parameter_forces``, used when m_p > 0."""
+    y = (x, S row-major (2n x m)); V (p.size x m_p): d p / d z of the first m_p columns
+    (its base rows are read)."""
     w0 = y[4]
     c0 = np.cos(y[0])
     s0 = np.sin(y[0])
@@ -301,23 +305,35 @@ def sensitivity_free_4(t, y, out, p, m, m_p, V, rows, work, acc, Q):
     c3 = np.cos(y[3])
     s3 = np.sin(y[3])
     k0_1 = p[2]
-    C0_1 = k0_1 * (c0 * c1 + s0 * s1)
-    S0_1 = k0_1 * (s0 * c1 - c0 * s1)
+    cd0_1 = c0 * c1 + s0 * s1
+    sd0_1 = s0 * c1 - c0 * s1
+    C0_1 = k0_1 * cd0_1
+    S0_1 = k0_1 * sd0_1
     k0_2 = p[3]
-    C0_2 = k0_2 * (c0 * c2 + s0 * s2)
-    S0_2 = k0_2 * (s0 * c2 - c0 * s2)
+    cd0_2 = c0 * c2 + s0 * s2
+    sd0_2 = s0 * c2 - c0 * s2
+    C0_2 = k0_2 * cd0_2
+    S0_2 = k0_2 * sd0_2
     k0_3 = p[4]
-    C0_3 = k0_3 * (c0 * c3 + s0 * s3)
-    S0_3 = k0_3 * (s0 * c3 - c0 * s3)
+    cd0_3 = c0 * c3 + s0 * s3
+    sd0_3 = s0 * c3 - c0 * s3
+    C0_3 = k0_3 * cd0_3
+    S0_3 = k0_3 * sd0_3
     k1_2 = p[7]
-    C1_2 = k1_2 * (c1 * c2 + s1 * s2)
-    S1_2 = k1_2 * (s1 * c2 - c1 * s2)
+    cd1_2 = c1 * c2 + s1 * s2
+    sd1_2 = s1 * c2 - c1 * s2
+    C1_2 = k1_2 * cd1_2
+    S1_2 = k1_2 * sd1_2
     k1_3 = p[8]
-    C1_3 = k1_3 * (c1 * c3 + s1 * s3)
-    S1_3 = k1_3 * (s1 * c3 - c1 * s3)
+    cd1_3 = c1 * c3 + s1 * s3
+    sd1_3 = s1 * c3 - c1 * s3
+    C1_3 = k1_3 * cd1_3
+    S1_3 = k1_3 * sd1_3
     k2_3 = p[12]
-    C2_3 = k2_3 * (c2 * c3 + s2 * s3)
-    S2_3 = k2_3 * (s2 * c3 - c2 * s3)
+    cd2_3 = c2 * c3 + s2 * s3
+    sd2_3 = s2 * c3 - c2 * s3
+    C2_3 = k2_3 * cd2_3
+    S2_3 = k2_3 * sd2_3
     r0 = -(p[17] * s0 + S0_1 * w1 * w1 + S0_2 * w2 * w2 + S0_3 * w3 * w3)
     r1 = -(p[18] * s1 - S0_1 * w0 * w0 + S1_2 * w2 * w2 + S1_3 * w3 * w3)
     r2 = -(p[19] * s2 - S0_2 * w0 * w0 - S1_2 * w1 * w1 + S2_3 * w3 * w3)
@@ -420,20 +436,31 @@ def sensitivity_free_4(t, y, out, p, m, m_p, V, rows, work, acc, Q):
     W2_2 -= sl3
     W2_3 += sl3
     W3_2 += sl3
-    if m_p > 0:  # Q = d r / d p - (d M / d p) alpha (parameter_forces reads cos, sin psi from work)
-        acc[0] = a0
-        work[56] = c0
-        work[60] = s0
-        acc[1] = a1
-        work[57] = c1
-        work[61] = s1
-        acc[2] = a2
-        work[58] = c2
-        work[62] = s2
-        acc[3] = a3
-        work[59] = c3
-        work[63] = s3
-        parameter_forces(t, y, p, acc, work, Q)
+    if m_p > 0:  # the non-zero entries of Q
+        qa0_1 = -sd0_1 * w1 * w1 - cd0_1 * a1
+        qb0_1 = sd0_1 * w0 * w0 - cd0_1 * a0
+        qa0_2 = -sd0_2 * w2 * w2 - cd0_2 * a2
+        qb0_2 = sd0_2 * w0 * w0 - cd0_2 * a0
+        qa0_3 = -sd0_3 * w3 * w3 - cd0_3 * a3
+        qb0_3 = sd0_3 * w0 * w0 - cd0_3 * a0
+        qa1_2 = -sd1_2 * w2 * w2 - cd1_2 * a2
+        qb1_2 = sd1_2 * w1 * w1 - cd1_2 * a1
+        qa1_3 = -sd1_3 * w3 * w3 - cd1_3 * a3
+        qb1_3 = sd1_3 * w1 * w1 - cd1_3 * a1
+        qa2_3 = -sd2_3 * w3 * w3 - cd2_3 * a3
+        qb2_3 = sd2_3 * w2 * w2 - cd2_3 * a2
+        dT0 = TWO_OVER_PI * np.arctan(e0)
+        dE0 = p[21] * TWO_OVER_PI * u0 / (1.0 + e0 * e0)
+        dT1 = TWO_OVER_PI * np.arctan(e1)
+        dE1 = p[22] * TWO_OVER_PI * u1 / (1.0 + e1 * e1)
+        dT2 = TWO_OVER_PI * np.arctan(e2)
+        dE2 = p[23] * TWO_OVER_PI * u2 / (1.0 + e2 * e2)
+        dT3 = TWO_OVER_PI * np.arctan(e3)
+        dE3 = p[24] * TWO_OVER_PI * u3 / (1.0 + e3 * e3)
+        ph = p[35] * t + p[36]
+        sph = np.sin(ph)
+        qcph = p[34] * np.cos(ph)
+        qtcph = qcph * t
     for c in range(m):
         S0 = y[8 + 0 * m + c]
         S1 = y[8 + 1 * m + c]
@@ -452,13 +479,10 @@ def sensitivity_free_4(t, y, out, p, m, m_p, V, rows, work, acc, Q):
         out[8 + 3 * m + c] = S7
         b3 = P3_0 * S0 + W3_0 * S4 + P3_1 * S1 + W3_1 * S5 + P3_2 * S2 + W3_2 * S6 + P3_3 * S3 + W3_3 * S7
         if c < m_p:
-            for q in range(rows.size):
-                e = rows[q]
-                v = V[e, c]
-                b0 += Q[0, e] * v
-                b1 += Q[1, e] * v
-                b2 += Q[2, e] * v
-                b3 += Q[3, e] * v
+            b0 += (-a0) * V[1, c] + qa0_1 * V[2, c] + qa0_2 * V[3, c] + qa0_3 * V[4, c] + (-s0) * V[17, c] + (-dT0) * V[21, c] + dT1 * V[22, c] + (-dE0) * V[25, c] + dE1 * V[26, c] + (-u0) * V[29, c] + u1 * V[30, c] + 1.0 * V[33, c] + sph * V[34, c] + qtcph * V[35, c] + qcph * V[36, c]
+            b1 += qb0_1 * V[2, c] + (-a1) * V[6, c] + qa1_2 * V[7, c] + qa1_3 * V[8, c] + (-s1) * V[18, c] + (-dT1) * V[22, c] + dT2 * V[23, c] + (-dE1) * V[26, c] + dE2 * V[27, c] + (-u1) * V[30, c] + u2 * V[31, c]
+            b2 += qb0_2 * V[3, c] + qb1_2 * V[7, c] + (-a2) * V[11, c] + qa2_3 * V[12, c] + (-s2) * V[19, c] + (-dT2) * V[23, c] + dT3 * V[24, c] + (-dE2) * V[27, c] + dE3 * V[28, c] + (-u2) * V[31, c] + u3 * V[32, c]
+            b3 += qb0_3 * V[4, c] + qb1_3 * V[8, c] + qb2_3 * V[12, c] + (-a3) * V[16, c] + (-s3) * V[20, c] + (-dT3) * V[24, c] + (-dE3) * V[28, c] + (-u3) * V[32, c]
         f0 = (b0) * d0
         f1 = (b1 - L1_0 * f0) * d1
         f2 = (b2 - L2_0 * f0 - L2_1 * f1) * d2
@@ -474,15 +498,15 @@ def sensitivity_free_4(t, y, out, p, m, m_p, V, rows, work, acc, Q):
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False, inline="always")
-def sensitivity_free(t, y, out, p, m, m_p, V, rows, work, acc, Q):
+def sensitivity_free(t, y, out, p, m, m_p, V):
     """``sensitivity_free_<n>`` for n = int(p[0]) <= 4 (``dynamics.kernel_work`` None);
     other n leave out untouched."""
     n = int(p[0])
     if n == 1:
-        sensitivity_free_1(t, y, out, p, m, m_p, V, rows, work, acc, Q)
+        sensitivity_free_1(t, y, out, p, m, m_p, V)
     elif n == 2:
-        sensitivity_free_2(t, y, out, p, m, m_p, V, rows, work, acc, Q)
+        sensitivity_free_2(t, y, out, p, m, m_p, V)
     elif n == 3:
-        sensitivity_free_3(t, y, out, p, m, m_p, V, rows, work, acc, Q)
+        sensitivity_free_3(t, y, out, p, m, m_p, V)
     elif n == 4:
-        sensitivity_free_4(t, y, out, p, m, m_p, V, rows, work, acc, Q)
+        sensitivity_free_4(t, y, out, p, m, m_p, V)

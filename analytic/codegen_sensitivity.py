@@ -18,8 +18,8 @@ resistance at the relative velocity v_j = w_j - w_{j-1}, and D the difference op
 those velocities: the same derivatives as ``dynamics.force_jacobian`` (its module and
 ``analytic.sensitivity`` give them), written out for one n with every product of the mass
 matrix, its Cholesky factor and the derivative blocks a scalar, and one loop over the m
-columns. Q V (d r / d p times d p / d z, ``parameter_derivatives.parameter_forces``) is added on the
-first m_p columns from the rows of V that are non-zero.
+columns. Q V (d r / d p times d p / d z, the entries of ``parameter_derivatives.parameter_forces``)
+is added on the first m_p columns, its non-zero entries written out as scalars.
 
 The general field (``sensitivity.sensitivity_field``) costs 571 ns per call for n = 3, m = 6
 (``force_jacobian`` 278 ns of it, against 68 ns for the whole unrolled state field); the
@@ -60,12 +60,11 @@ def field_source(n: int) -> str:
     o = _offsets(n)
     ns = 2 * n
     L: list[str] = [f"@nb.njit({JIT})",
-                    f"def sensitivity_free_{n}(t, y, out, p, m, m_p, V, rows, work, acc, Q):",
+                    f"def sensitivity_free_{n}(t, y, out, p, m, m_p, V):",
                     f'    """d/dt (x, S) of the {n}-link chain, no effect on, into out (see the module docstring).',
                     "",
-                    "    y = (x, S row-major (2n x m)); V (p.size x m_p): d p / d z of the first m_p columns,",
-                    "    rows: V's non-zero base rows; work (``dynamics.work_size(n)``), acc (n) and Q (n x",
-                    '    base_size(n)): scratch of ``parameter_derivatives.parameter_forces``, used when m_p > 0."""']
+                    "    y = (x, S row-major (2n x m)); V (p.size x m_p): d p / d z of the first m_p columns",
+                    '    (its base rows are read)."""']
     a = L.append
     for i in range(n):
         a(f"    w{i} = y[{n + i}]")
@@ -74,8 +73,10 @@ def field_source(n: int) -> str:
     for i in range(n):
         for j in range(i + 1, n):
             a(f"    k{i}_{j} = p[{o['K'] + i * n + j}]")
-            a(f"    C{i}_{j} = k{i}_{j} * (c{i} * c{j} + s{i} * s{j})")
-            a(f"    S{i}_{j} = k{i}_{j} * (s{i} * c{j} - c{i} * s{j})")
+            a(f"    cd{i}_{j} = c{i} * c{j} + s{i} * s{j}")
+            a(f"    sd{i}_{j} = s{i} * c{j} - c{i} * s{j}")
+            a(f"    C{i}_{j} = k{i}_{j} * cd{i}_{j}")
+            a(f"    S{i}_{j} = k{i}_{j} * sd{i}_{j}")
     for i in range(n):
         terms = [f"p[{o['Mg'] + i}] * s{i}"]
         for j in range(n):
@@ -126,12 +127,8 @@ def field_source(n: int) -> str:
             a(f"    W{j - 1}_{j - 1} -= sl{j}")
             a(f"    W{j - 1}_{j} += sl{j}")
             a(f"    W{j}_{j - 1} += sl{j}")
-    a("    if m_p > 0:  # Q = d r / d p - (d M / d p) alpha (parameter_forces reads cos, sin psi from work)")
-    for i in range(n):
-        a(f"        acc[{i}] = a{i}")
-        a(f"        work[{3 * n * n + 2 * n + i}] = c{i}")
-        a(f"        work[{3 * n * n + 3 * n + i}] = s{i}")
-    a("        parameter_forces(t, y, p, acc, work, Q)")
+    if_params = _parameter_lines(n, o)
+    L += if_params[0]
     a("    for c in range(m):")
     for k in range(ns):
         a(f"        S{k} = y[{ns} + {k} * m + c]")
@@ -139,16 +136,48 @@ def field_source(n: int) -> str:
         a(f"        out[{ns} + {i} * m + c] = S{n + i}")
         terms = " + ".join(f"P{i}_{k} * S{k} + W{i}_{k} * S{n + k}" for k in range(n))
         a(f"        b{i} = {terms}")
-    a("        if c < m_p:")
-    a("            for q in range(rows.size):")
-    a("                e = rows[q]")
-    a("                v = V[e, c]")
-    for i in range(n):
-        a(f"                b{i} += Q[{i}, e] * v")
+    L += if_params[1]
     L += ["    " + line for line in _solve_lines(n, "b", "z")]
     for i in range(n):
         a(f"        out[{ns} + {n + i} * m + c] = z{i}")
     return "\n".join(L) + "\n"
+
+
+def _parameter_lines(n: int, o: dict[str, int]) -> tuple[list[str], list[str]]:
+    """The parameter forcing Q V: the non-zero entries Q_ie = d r_i / d p_e - (d M / d p_e)_i. alpha
+    of the base entries e as scalars (before the column loop), and per column c < m_p the sums
+    b_i += sum_e Q_ie V[e, c] (inside it). Entries (module docstring of ``analytic.sensitivity``):
+    K_ii: -alpha_i; K_ij: -sd_ij w_j^2 - cd_ij alpha_j (row i), sd_ij w_i^2 - cd_ij alpha_i (row j);
+    Mg_i: -sin psi_i; T_j, eps_j, c_j: -/+ d M_Rj / d p_e on rows j / j-1; the drive's tau_const,
+    q, omega, phi on row 0."""
+    q: dict[int, list[tuple[int, str]]] = {i: [] for i in range(n)}  # row -> (e, scalar)
+    pre = ["    if m_p > 0:  # the non-zero entries of Q"]
+    for i in range(n):
+        q[i].append((o["K"] + i * n + i, f"(-a{i})"))
+        for j in range(i + 1, n):
+            e = o["K"] + i * n + j
+            pre += [f"        qa{i}_{j} = -sd{i}_{j} * w{j} * w{j} - cd{i}_{j} * a{j}",
+                    f"        qb{i}_{j} = sd{i}_{j} * w{i} * w{i} - cd{i}_{j} * a{i}"]
+            q[i].append((e, f"qa{i}_{j}"))
+            q[j].append((e, f"qb{i}_{j}"))
+        q[i].append((o["Mg"] + i, f"(-s{i})"))
+    for j in range(n):
+        pre += [f"        dT{j} = TWO_OVER_PI * np.arctan(e{j})",
+                f"        dE{j} = p[{o['T'] + j}] * TWO_OVER_PI * u{j} / (1.0 + e{j} * e{j})"]
+        for e, name in ((o["T"] + j, f"dT{j}"), (o["E"] + j, f"dE{j}"), (o["C"] + j, f"u{j}")):
+            q[j].append((e, f"(-{name})"))
+            if j > 0:
+                q[j - 1].append((e, name))
+    pre += [f"        ph = p[{o['F'] + 2}] * t + p[{o['F'] + 3}]",
+            "        sph = np.sin(ph)",
+            f"        qcph = p[{o['F'] + 1}] * np.cos(ph)",
+            "        qtcph = qcph * t"]
+    q[0] += [(o["F"], "1.0"), (o["F"] + 1, "sph"), (o["F"] + 2, "qtcph"), (o["F"] + 3, "qcph")]
+    body = ["        if c < m_p:"]
+    for i in range(n):
+        terms = " + ".join(f"{expr} * V[{e}, c]" for e, expr in sorted(q[i]))
+        body.append(f"            b{i} += {terms}")
+    return pre, body
 
 
 def _solve_lines(n: int, rhs: str, res: str) -> list[str]:
@@ -171,17 +200,17 @@ def module_source() -> str:
              f"analytic.codegen_sensitivity (version {GENERATOR_VERSION}): do not edit, run "
              '`python -m analytic.codegen`."""\n',
              "# fmt: off\n# ruff: noqa\nimport numba as nb\nimport numpy as np\n\n"
-             "from .parameter_derivatives import parameter_forces\n\nTWO_OVER_PI = 2.0 / np.pi\n"]
+             "TWO_OVER_PI = 2.0 / np.pi\n"]
     for n in range(1, MAX_UNROLLED + 1):
         parts.append("\n\n" + field_source(n))
     lines = ["", "", f'@nb.njit({JIT}, inline="always")',
-             "def sensitivity_free(t, y, out, p, m, m_p, V, rows, work, acc, Q):",
+             "def sensitivity_free(t, y, out, p, m, m_p, V):",
              f'    """``sensitivity_free_<n>`` for n = int(p[0]) <= {MAX_UNROLLED} (``dynamics.kernel_work`` None);',
              '    other n leave out untouched."""',
              "    n = int(p[0])"]
     for n in range(1, MAX_UNROLLED + 1):
         lines += [f"    {'if' if n == 1 else 'elif'} n == {n}:",
-                  f"        sensitivity_free_{n}(t, y, out, p, m, m_p, V, rows, work, acc, Q)"]
+                  f"        sensitivity_free_{n}(t, y, out, p, m, m_p, V)"]
     parts.append("\n".join(lines) + "\n")
     return "".join(parts)
 

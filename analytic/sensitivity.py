@@ -157,18 +157,18 @@ def _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf):
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p, rows, work, acc, Q):
+def _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p):
     """``_stages`` with the generated free field (``_sensitivity_free``, no effect on, n <=
-    MAX_UNROLLED), without reference counting; work, acc, Q: its scratch."""
+    MAX_UNROLLED), without reference counting."""
     ns = 2 * int(p[0])
     m = (y.size - ns) // ns
     for s in range(s0, s1):
         if s == N_STAGES:
             stage_sum(Kst, s, y, h, ynew, y.size)
-            sensitivity_free(t + h, ynew, Kst[s], p, m, m_p, V, rows, work, acc, Q)
+            sensitivity_free(t + h, ynew, Kst[s], p, m, m_p, V)
         else:
             stage_sum(Kst, s, y, h, ytmp, y.size)
-            sensitivity_free(t + C[s] * h, ytmp, Kst[s], p, m, m_p, V, rows, work, acc, Q)
+            sensitivity_free(t + C[s] * h, ytmp, Kst[s], p, m, m_p, V)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -177,7 +177,7 @@ def _field(t, y, out, p, fx, V, m_p, rows, buf):
     type), else ``sensitivity_field``."""
     if fx is None:
         ns = 2 * int(p[0])
-        sensitivity_free(t, y, out, p, (y.size - ns) // ns, m_p, V, rows, buf[0], buf[4], buf[5])
+        sensitivity_free(t, y, out, p, (y.size - ns) // ns, m_p, V)
     else:
         sensitivity_field(t, y, out, p, fx, V, m_p, rows, buf)
 
@@ -186,7 +186,7 @@ def _field(t, y, out, p, fx, V, m_p, rows, buf):
 def _advance(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf):
     """Stages s0 <= s < s1 by ``_stages_free`` where fx is None, else ``_stages``."""
     if fx is None:
-        _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p, rows, buf[0], buf[4], buf[5])
+        _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p)
     else:
         _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf)
 
@@ -260,7 +260,7 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
     return h, i_out, nfev, 0
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", nogil=True)
 def _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, max_steps, p, fx, V, m_p, i_tau,
               rows, buf):
     """All smooth pieces [cuts_k, cuts_k+1] (drive taus_k, d taus_k / d z = dtaus[k]), with the
@@ -306,6 +306,65 @@ def sensitivity_buffers(p: Array) -> tuple:
             np.zeros((n, base_size(n))), p.copy(), np.zeros(2 * n), np.zeros(2 * n))
 
 
+class SensitivityRun:
+    """``integrate_sensitivity`` prepared for one model, sample grid and set of columns, to be
+    run from many initial states (a window fit calls it at every iterate): the kernels' p,
+    the drive pieces and the scratch are built once, a call costs the integration and a few
+    microseconds. Not to be shared between threads (a call writes the drive slot of its p).
+    The arguments are ``integrate_sensitivity``'s, without x0 and with m the number of
+    columns of S0."""
+
+    def __init__(self, model: ChainModel, t_eval: Array, m: int, dp_dz: Array | None = None,
+                 dtau_dz: Array | None = None, cut_col: Array | None = None, cut_dt: Array | None = None,
+                 rtol: float = 1e-10, atol: float = 1e-12, max_steps: int = 10_000_000,
+                 packed: Array | None = None) -> None:
+        self.t_eval = np.ascontiguousarray(t_eval, dtype=float)
+        n = model.n_links
+        self.ns, self.m = 2 * n, int(m)
+        if model.n_state != self.ns:
+            raise ValueError(f"integrate_sensitivity needs x0 of 2n = {self.ns} entries and S0 of 2n rows "
+                             "(no drive lag)")
+        p = model.packed(0.0) if packed is None else np.array(packed, dtype=float)
+        if not smooth_effects(p):
+            raise ValueError("integrate_sensitivity: a bearing term or a drive lag is not covered (smooth_effects)")
+        self.m_p = 0 if dp_dz is None else dp_dz.shape[1]
+        V = np.zeros((p.size, max(self.m_p, 1)))
+        if self.m_p:
+            V[:, :self.m_p] = dp_dz
+        t0, t1 = float(self.t_eval[0]), float(self.t_eval[-1])
+        self.cuts, self.taus = model.forcing.segments(t0, t1)
+        pieces = self.taus.size
+        self.dtaus = (np.zeros((pieces, max(self.m_p, 1))) if dtau_dz is None
+                      else np.ascontiguousarray(dtau_dz, dtype=float))
+        self.cut_col = (np.full(self.cuts.size, -1, dtype=np.int64) if cut_col is None
+                        else np.asarray(cut_col, dtype=np.int64))
+        self.cut_dt = np.zeros(self.cuts.size) if cut_dt is None else np.asarray(cut_dt, dtype=float)
+        self.i_tau = base_size(n) - 4
+        self.fx = kernel_work(p)
+        self.rows = np.flatnonzero(np.any(V[:base_size(n)] != 0.0, axis=1)
+                                   | (np.arange(base_size(n)) == self.i_tau)).astype(np.int64)
+        self.p, self.V, self.buf = p, V, sensitivity_buffers(p)
+        self.rtol, self.atol, self.max_steps = float(rtol), float(atol), int(max_steps)
+
+    def __call__(self, x0: Array, S0: Array) -> tuple[Array, Array]:
+        """(x (samples, 2n), S (samples, 2n, m)) from x0 (2n,) and S0 = d x0 / d z (2n, m)."""
+        ns, m, t_eval = self.ns, self.m, self.t_eval
+        if x0.size != ns or S0.shape != (ns, m):
+            raise ValueError(f"integrate_sensitivity needs x0 of 2n = {ns} entries and S0 of 2n rows (no drive lag)")
+        y0 = np.concatenate([np.ravel(x0), np.ravel(S0)]).astype(float, copy=False)
+        out = np.full((t_eval.size, y0.size), np.nan)
+        i_out, _, status, k = _segments(self.cuts, self.taus, self.dtaus, self.cut_col, self.cut_dt, y0, self.rtol,
+                                        self.atol, t_eval, out, self.max_steps, self.p, self.fx, self.V, self.m_p,
+                                        self.i_tau, self.rows, self.buf)
+        if status != 0:
+            why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
+            raise IntegrationError(f"sensitivity integration failed at t = {self.cuts[k]:.6g}..{self.cuts[k + 1]:.6g} s:"
+                                   f" {why}")
+        if t_eval[0] == t_eval[-1]:
+            out[:] = y0
+        return out[:, :ns], out[:, ns:].reshape(t_eval.size, ns, m)
+
+
 def integrate_sensitivity(model: ChainModel, x0: Array, S0: Array, t_eval: Array, dp_dz: Array | None = None,
                           dtau_dz: Array | None = None, cut_col: Array | None = None, cut_dt: Array | None = None,
                           rtol: float = 1e-10, atol: float = 1e-12, max_steps: int = 10_000_000,
@@ -332,38 +391,13 @@ def integrate_sensitivity(model: ChainModel, x0: Array, S0: Array, t_eval: Array
     -------
     x : (samples, 2n) states; S : (samples, 2n, m) sensitivities.
 
-    Raises IntegrationError as ``integrate`` does.
+    Raises IntegrationError as ``integrate`` does; ``SensitivityRun`` is the same prepared
+    for many initial states.
     """
-    t_eval = np.ascontiguousarray(t_eval, dtype=float)
     x0 = np.ascontiguousarray(x0, dtype=float)
     S0 = np.ascontiguousarray(S0, dtype=float)
-    n = model.n_links
-    ns = 2 * n
-    if model.n_state != ns or x0.size != ns or S0.shape[0] != ns:
-        raise ValueError(f"integrate_sensitivity needs x0 of 2n = {ns} entries and S0 of 2n rows (no drive lag)")
-    p = model.packed(0.0) if packed is None else np.array(packed, dtype=float)
-    if not smooth_effects(p):
-        raise ValueError("integrate_sensitivity: a bearing term or a drive lag is not covered (smooth_effects)")
-    m = S0.shape[1]
-    m_p = 0 if dp_dz is None else dp_dz.shape[1]
-    V = np.zeros((p.size, max(m_p, 1)))
-    if m_p:
-        V[:, :m_p] = dp_dz
-    cuts, taus = model.forcing.segments(float(t_eval[0]), float(t_eval[-1]))
-    pieces = taus.size
-    dtaus = np.zeros((pieces, max(m_p, 1))) if dtau_dz is None else np.ascontiguousarray(dtau_dz, dtype=float)
-    cut_col = np.full(cuts.size, -1, dtype=np.int64) if cut_col is None else np.asarray(cut_col, dtype=np.int64)
-    cut_dt = np.zeros(cuts.size) if cut_dt is None else np.asarray(cut_dt, dtype=float)
-    y0 = np.concatenate([x0, S0.ravel()])
-    out = np.full((t_eval.size, y0.size), np.nan)
-    i_tau = base_size(n) - 4
-    fx = kernel_work(p)
-    rows = np.flatnonzero(np.any(V[:base_size(n)] != 0.0, axis=1) | (np.arange(base_size(n)) == i_tau))
-    i_out, _, status, k = _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, max_steps, p,
-                                    fx, V, m_p, i_tau, rows.astype(np.int64), sensitivity_buffers(p))
-    if status != 0:
-        why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
-        raise IntegrationError(f"sensitivity integration failed at t = {cuts[k]:.6g}..{cuts[k + 1]:.6g} s: {why}")
-    if t_eval[0] == t_eval[-1]:
-        out[:] = y0
-    return out[:, :ns], out[:, ns:].reshape(t_eval.size, ns, m)
+    if S0.ndim != 2 or x0.size != 2 * model.n_links:
+        raise ValueError(f"integrate_sensitivity needs x0 of 2n = {2 * model.n_links} entries and S0 of 2n rows "
+                         "(no drive lag)")
+    run = SensitivityRun(model, t_eval, S0.shape[1], dp_dz, dtau_dz, cut_col, cut_dt, rtol, atol, max_steps, packed)
+    return run(x0, S0)

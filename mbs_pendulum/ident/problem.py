@@ -28,6 +28,7 @@ from analytic import IntegrationError, RealisabilityError, check_realisable, int
 
 from ..data import ExperimentSet, Run
 from ..residuals import noise_floor as _noise_floor
+from ..threads import thread_map
 from .parameters import ModelStructure
 
 ANGLE_SCALE_RAD = 0.01
@@ -306,9 +307,14 @@ class IdentificationProblem:
 
     def simulate_run(self, k: int, values: dict[str, float], x0: np.ndarray) -> np.ndarray:
         """Model angles (with sensor offsets) at run k's samples; NaN where the run failed."""
-        run = self.runs[k]
         model, x0, _, _ = self.run_model(k, values, x0)
-        self.evaluations += run.duration_s / self.total_duration_s
+        self.evaluations += self.runs[k].duration_s / self.total_duration_s
+        return self._integrate_run(k, model, x0) + self.structure.sensor_offset(values)
+
+    def _integrate_run(self, k: int, model, x0: np.ndarray) -> np.ndarray:
+        """Angles [rad] of ``model`` from x0 at run k's samples (no offsets); NaN after a failure.
+        Touches nothing shared: ``residuals`` runs it in threads."""
+        run = self.runs[k]
         out = np.full((run.n_samples, self.n), np.nan)
         try:
             # a parameter set that makes the chain very stiff is not worth minutes of stepping:
@@ -320,7 +326,7 @@ class IdentificationProblem:
             part = getattr(exc, "partial", None)
             if part is not None and part.t.size:
                 out[: part.t.size] = part.psi
-        return out + self.structure.sensor_offset(values)
+        return out
 
     @property
     def total_duration_s(self) -> float:
@@ -348,7 +354,16 @@ class IdentificationProblem:
         if not self._valid(values):
             r = np.full(self.n_residuals, FAILED_RESIDUAL_RAD)
         else:
-            r = np.concatenate([self.run_residual(k, values, x0s[k]) for k in range(len(self.runs))])
+            # the models in this thread (run_model keeps a cache), the integrations in threads
+            models = [self.run_model(k, values, x0s[k])[:2] for k in range(len(self.runs))]
+            sims = thread_map(lambda k: self._integrate_run(k, *models[k]), range(len(self.runs)))
+            offset = self.structure.sensor_offset(values)
+            parts = []
+            for k, sim in enumerate(sims):
+                self.evaluations += self.runs[k].duration_s / self.total_duration_s
+                e = (sim + offset) - self.runs[k].psi
+                parts.append(np.where(np.isfinite(e), e, FAILED_RESIDUAL_RAD).ravel())
+            r = np.concatenate(parts)
         self._cache.clear()
         self._cache[key] = r
         return r

@@ -26,6 +26,7 @@ from analytic import IntegrationError
 from analytic.dynamics import base_size, smooth_effects
 from analytic.sensitivity import integrate_sensitivity
 
+from ..threads import thread_map
 from .fd_jacobian import assemble, fd_jacobian
 from .problem import SHIFT_SCALE_S, IdentificationProblem
 
@@ -141,7 +142,7 @@ def sensitivity_jacobian(problem: IdentificationProblem, z: np.ndarray, sparse: 
     ns = 2 * problem.n
     n_block = ns + problem.n_shift if problem.estimate_initial_conditions else 0
     scale = problem.ic_scale()
-    row = 0
+    jobs = []  # the models here (run_model keeps a cache), the integrations in threads
     for k, run in enumerate(problem.runs):
         model, x0, switch_s, group = problem.run_model(k, values, x0s[k])
         dp_k = dp
@@ -153,18 +154,25 @@ def sensitivity_jacobian(problem: IdentificationProblem, z: np.ndarray, sparse: 
             S0[j, m_p + j] = scale[j]
         cuts, _ = model.forcing.segments(float(run.t[0]), float(run.t[-1]))
         cut_col, cut_dt = _switch_columns(problem, cuts, switch_s, group, m_p)
-        rows = run.n_samples * problem.n
         steps = int(problem.max_steps_per_s * max(run.duration_s, 1.0))
         problem.evaluations += run.duration_s / problem.total_duration_s
+        p_on = model.packed(0.0).copy()  # an effect whose coefficient is 0 evaluated, adding 0
+        p_on[sw] = np.maximum(p_on[sw], switches[sw])
+        jobs.append((model, x0, S0, run.t, dp_k, dtau[k], cut_col, cut_dt, steps, p_on))
+
+    def angles(job) -> np.ndarray:
+        model, x0, S0, t, dp_k, dtau_k, cut_col, cut_dt, steps, p_on = job
         try:
-            p_on = model.packed(0.0).copy()  # an effect whose coefficient is 0 evaluated, adding 0
-            p_on[sw] = np.maximum(p_on[sw], switches[sw])
-            _, S = integrate_sensitivity(model, x0, S0, run.t, dp_k, dtau[k], cut_col, cut_dt,
+            _, S = integrate_sensitivity(model, x0, S0, t, dp_k, dtau_k, cut_col, cut_dt,
                                          rtol=problem.rtol, atol=problem.atol, max_steps=steps, packed=p_on)
         except IntegrationError:
-            S = np.zeros((run.n_samples, ns, S0.shape[1]))
+            S = np.zeros((t.size, ns, S0.shape[1]))
         Sp = S[:, :problem.n, :]  # the angles' rows
-        Sp = np.where(np.isfinite(Sp), Sp, 0.0)
+        return np.where(np.isfinite(Sp), Sp, 0.0)
+
+    row = 0
+    for k, (run, Sp) in enumerate(zip(problem.runs, thread_map(angles, jobs))):
+        rows = run.n_samples * problem.n
         dense[row:row + rows] = (Sp[:, :, :m_p] + ddelta[None, :, :]).reshape(rows, m_p)
         if n_block:
             blocks.append((row, row + rows, m_p + k * problem.n_ic, Sp[:, :, m_p:].reshape(rows, n_block)))

@@ -20,7 +20,8 @@ a few times its short-horizon error. The fit is a continuation in H: fit at the 
 model's H, recompute H with the fitted model, and re-fit on the longer segments (each
 started from the shorter fit's states) while H grows (at most ``max_stages`` stages) and
 the longer fit's F_cr stays within GROWTH_TOLERANCE of the shorter one's. Periodic records of a good model end as whole runs
-(single shooting); chaotic ones stay at a few Lyapunov times.
+(single shooting); chaotic ones stay at a few Lyapunov times. The window and segment fits
+are independent of each other and run in threads (``mbs_pendulum.threads``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ import numpy as np
 from analytic import IntegrationError, integrate
 
 from ..data import ExperimentSet
-from .ic_window import fit_initial_state
+from ..threads import thread_map
+from .ic_window import fit_initial_state, fit_initial_state_rms
 from .parameters import ModelStructure
 from .problem import IdentificationProblem, RunData, drive_shifts, prepare_runs
 
@@ -130,21 +132,30 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
     while open_runs:
         h_eff = min(h, longest)
         pooled = []
+        fit = fit_state_growing_rms if not tried else fit_initial_state_rms
+        windows = [(k, a, int(np.searchsorted(runs[k].t, runs[k].t[a] + h_eff, side="right")))
+                   for k in sorted(open_runs) for a in starts[k]]
+        windows = [(k, a, b) for k, a, b in windows if b - a >= 8]
+
+        def window_fit(kab: tuple[int, int, int]) -> tuple[np.ndarray, float]:
+            k, a, b = kab
+            t, psi = runs[k].t[a:b], runs[k].psi[a:b]
+            x0, rms = fit(models[k], t, psi, guesses[(k, a)], offset, h_eff, jacobian=jacobian)
+            if rms is not None:  # the fit's last residual: the window's error at x0
+                return x0, rms
+            try:
+                sim = integrate(models[k], x0, t, rtol=1e-9, atol=1e-11, max_steps=2_000_000).psi
+                return x0, float(np.sqrt(np.mean((sim + offset - psi) ** 2)))
+            except IntegrationError:
+                return x0, float("inf")
+
+        fitted = dict(zip(windows, thread_map(window_fit, windows)))
         for k in sorted(open_runs):
             run, rms = runs[k], []
-            for a in starts[k]:
-                b = int(np.searchsorted(run.t, run.t[a] + h_eff, side="right"))
-                if b - a < 8:
-                    continue
-                t, psi = run.t[a:b], run.psi[a:b]
-                fit = fit_state_growing if not tried else fit_initial_state
-                x0 = fit(models[k], t, psi, guesses[(k, a)], offset, h_eff, jacobian=jacobian)
-                guesses[(k, a)] = x0
-                try:
-                    sim = integrate(models[k], x0, t, rtol=1e-9, atol=1e-11, max_steps=2_000_000).psi
-                    rms.append(float(np.sqrt(np.mean((sim + offset - psi) ** 2))))
-                except IntegrationError:
-                    rms.append(float("inf"))
+            for (kk, a, b), (x0, e) in fitted.items():
+                if kk == k:
+                    guesses[(k, a)] = x0
+                    rms.append(e)
             pooled += rms
             if not (rms and max(rms) <= threshold):
                 open_runs.discard(k)  # this run's horizon stays at the last accepted
@@ -208,9 +219,12 @@ def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs
     iterations. A warm start (``warm_start``) is the guess of the continuation."""
     offset = structure.sensor_offset(values)
     n = structure.n
-    for run in runs:
+
+    def segment_fit(run: RunData) -> np.ndarray:
         model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
-        x = fit_state_growing(model, run.t, run.psi, run.x0, offset, run.duration_s, jacobian)
+        return fit_state_growing(model, run.t, run.psi, run.x0, offset, run.duration_s, jacobian)
+
+    for run, x in zip(runs, thread_map(segment_fit, runs)):
         run.x0 = np.concatenate([x, run.x0[2 * n:]])
 
 
@@ -220,12 +234,19 @@ def fit_state_growing(model, t: np.ndarray, psi: np.ndarray, x_guess: np.ndarray
     intervals: a continuation that keeps the state on the data's branch when the chain moves
     fast between samples (a link whirling at tens of rad/s at 100 Hz), where one fit over the
     whole window from the data's cubic estimate lands on another branch."""
+    return fit_state_growing_rms(model, t, psi, x_guess, offset_rad, window_s, jacobian)[0]
+
+
+def fit_state_growing_rms(model, t: np.ndarray, psi: np.ndarray, x_guess: np.ndarray, offset_rad: np.ndarray,
+                          window_s: float, jacobian: str = "auto") -> tuple[np.ndarray, float | None]:
+    """``fit_state_growing`` and the window's RMS angle error [rad] at the fitted state
+    (``ic_window.fit_initial_state_rms``)."""
     dt = float(np.median(np.diff(t[: min(t.size, 64)])))
     x, w = np.asarray(x_guess, float), 5.0 * dt
     while w < window_s:
         x = fit_initial_state(model, t, psi, x, offset_rad, w, jacobian=jacobian)
         w *= 2.0
-    return fit_initial_state(model, t, psi, x, offset_rad, window_s, jacobian=jacobian)
+    return fit_initial_state_rms(model, t, psi, x, offset_rad, window_s, jacobian=jacobian)
 
 
 def _guess(run: RunData, a: int) -> np.ndarray:

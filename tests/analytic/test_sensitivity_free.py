@@ -30,7 +30,7 @@ def test_generated_field_equals_general(n: int, m_p: int) -> None:
     ns, m = 2 * n, m_p + 2 * n
     V = np.zeros((p.size, max(m_p, 1)))
     rows = np.sort(rng.choice(base_size(n), size=min(6, base_size(n)), replace=False)).astype(np.int64)
-    V[rows, :m_p] = rng.normal(size=(rows.size, m_p))
+    V[rows, :m_p] = rng.normal(size=(rows.size, m_p))  # the general field reads these rows only
     # the general field's effects test reads p's switch, off here: it runs its loop form
     fx = np.empty(work_size(n))
     for _ in range(30):
@@ -38,8 +38,7 @@ def test_generated_field_equals_general(n: int, m_p: int) -> None:
         y = np.concatenate([x, rng.normal(size=ns * m)])
         t = float(rng.uniform(0, 100))
         a, b = np.full(y.size, np.nan), np.full(y.size, np.nan)
-        buf = sensitivity_buffers(p)
-        sensitivity_free(t, y, a, p, m, m_p, V, rows, buf[0], buf[4], buf[5])
+        sensitivity_free(t, y, a, p, m, m_p, V)
         buf = sensitivity_buffers(p)
         sensitivity_field(t, y, b, p, fx, V, m_p, rows, buf)
         assert np.all(np.isfinite(a))
