@@ -242,6 +242,9 @@ def _run(args: argparse.Namespace) -> int:
     args.cold_cache = compile_notice(not getattr(args, "quiet", False))
     try:
         try:
+            from .threads import thread_count
+
+            thread_count()  # a bad MBS_PENDULUM_THREADS is named before any work starts
             rc = int(args.func(args))
             if rc == 0 and getattr(args, "prepared_out", None) is not None:
                 from .run_folder import finish

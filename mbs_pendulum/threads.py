@@ -18,6 +18,8 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Iterable, TypeVar
 
+from .errors import MbsPendulumError
+
 T = TypeVar("T")
 R = TypeVar("R")
 
@@ -30,8 +32,8 @@ _lock = threading.Lock()
 _inside = threading.local()
 
 
-class ThreadCountError(ValueError):
-    """``MBS_PENDULUM_THREADS`` is not a positive integer."""
+class ThreadCountError(MbsPendulumError, ValueError):
+    """``MBS_PENDULUM_THREADS`` is not a positive integer (the CLI checks it before it starts)."""
 
 
 def thread_count() -> int:
