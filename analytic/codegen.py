@@ -25,8 +25,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
-GENERATOR_VERSION = 5
-MAX_UNROLLED = 4
+try:
+    from .codegen_lines import GENERATOR_VERSION, MAX_UNROLLED, cholesky_lines, inertia_lines
+except ImportError:  # run as a script (python analytic/codegen.py)
+    from codegen_lines import GENERATOR_VERSION, MAX_UNROLLED, cholesky_lines, inertia_lines  # type: ignore[no-redef]
+
 MODULE_PATH = Path(__file__).with_name("_unrolled.py")
 EFFECT_MODULE_PATH = Path(__file__).with_name("_effect_terms.py")
 
@@ -245,7 +248,7 @@ def rhs_source(n: int, effects: bool = True) -> str:
     """Python source of the unrolled kernel for n links (eq. 2 + eq. 3 + forcing + the gas
     load where its block is on): with the effects' terms (``rhs_into_<n>``) or without them (``rhs_free_<n>``, no work array)."""
     nn = n * n
-    oK, oMg = 1, 1 + nn
+    oMg = 1 + nn
     oT, oE, oC, oF = oMg + n, oMg + 2 * n, oMg + 3 * n, oMg + 4 * n
     L: list[str] = []
     a = L.append
@@ -258,23 +261,7 @@ def rhs_source(n: int, effects: bool = True) -> str:
     else:
         a(f"def rhs_free_{n}(t, x, out, p):")
         a(f'    """dx/dt of the {n}-link chain into out, no effect on (p\'s effects block is not read)."""')
-    for i in range(n):
-        a(f"    w{i} = x[{n + i}]")
-        a(f"    c{i} = np.cos(x[{i}])")
-        a(f"    s{i} = np.sin(x[{i}])")
-    for i in range(n):
-        for j in range(i + 1, n):
-            a(f"    k{i}_{j} = p[{oK + i * n + j}]")
-            a(f"    C{i}_{j} = k{i}_{j} * (c{i} * c{j} + s{i} * s{j})")
-            a(f"    S{i}_{j} = k{i}_{j} * (s{i} * c{j} - c{i} * s{j})")
-    for i in range(n):
-        terms = [f"p[{oMg + i}] * s{i}"]
-        for j in range(n):
-            if j > i:
-                terms.append(f" + S{i}_{j} * w{j} * w{j}")
-            elif j < i:
-                terms.append(f" - S{j}_{i} * w{j} * w{j}")
-        a(f"    r{i} = -({''.join(terms)})")
+    L += inertia_lines(n, "x")
     for j in range(n):
         rel = f"w{j}" if j == 0 else f"(w{j} - w{j - 1})"
         a(f"    u{j} = {rel}")
@@ -305,15 +292,7 @@ def rhs_source(n: int, effects: bool = True) -> str:
     for i in range(n):
         a(f"        r{i} += out[{n + i}]")
 
-    def mij(i: int, j: int) -> str:
-        return f"p[{oK + i * n + i}]" if i == j else f"C{min(i, j)}_{max(i, j)}"
-
-    for j in range(n):  # Cholesky M = L L^T, keeping d_j = 1 / L_jj
-        s = mij(j, j) + "".join(f" - L{j}_{k} * L{j}_{k}" for k in range(j))
-        a(f"    d{j} = 1.0 / np.sqrt({s})")
-        for i in range(j + 1, n):
-            s = mij(i, j) + "".join(f" - L{i}_{k} * L{j}_{k}" for k in range(j))
-            a(f"    L{i}_{j} = ({s}) * d{j}")
+    L += cholesky_lines(n)
     for i in range(n):
         s = f"r{i}" + "".join(f" - L{i}_{k} * y{k}" for k in range(i))
         a(f"    y{i} = ({s}) * d{i}")

@@ -86,7 +86,7 @@ def test_a_forked_child_starts_its_own_pool(monkeypatch: pytest.MonkeyPatch) -> 
             "sys.exit(os.waitstatus_to_exitcode(status))\n")
     if not hasattr(__import__("os"), "fork"):
         pytest.skip("no fork on this platform")
-    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
+    assert subprocess.run([sys.executable, "-c", code], timeout=60, check=False).returncode == 0
 
 
 @pytest.mark.parametrize("bad", ["0", "-2", "two", "1.5"])
@@ -99,7 +99,7 @@ def test_a_bad_thread_count_is_named(monkeypatch: pytest.MonkeyPatch, bad: str) 
 def test_the_cli_names_a_bad_thread_count_in_one_line(tmp_path) -> None:
     env = {**__import__("os").environ, THREADS_ENV: "many"}
     r = subprocess.run([sys.executable, "-m", "mbs_pendulum", "simulate", "c1", "--quiet", "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+                       capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300, check=False)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and THREADS_ENV in lines[0], r.stderr
