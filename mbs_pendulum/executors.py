@@ -6,7 +6,9 @@
 * otherwise in a ``concurrent.futures.ProcessPoolExecutor`` with ``workers`` processes
   (default: the CPU count), started by fork so the compiled numba kernels of the parent
   are reused; the workers ignore Ctrl-C, die with their parent, and are stopped at once
-  (``stop_pool``) when the parent is interrupted (Ctrl-C, SIGTERM) or a job fails;
+  (``stop_pool``) when the parent is interrupted (Ctrl-C, SIGTERM) or a job fails; each
+  runs its job in one thread (``MBS_PENDULUM_THREADS=1``: the processes already share the
+  cores, ``mbs_pendulum.threads`` would only oversubscribe them);
 * on a Dask distributed cluster when ``scheduler`` is an address (``tcp://host:8786``):
   ``dask.distributed`` must be importable, and the workers must see the same files (the
   output folders that jobs stream their results into). When the parent is interrupted
@@ -44,6 +46,14 @@ def dask_client(scheduler: str, timeout_s: float = 30.0):
         return Client(scheduler, timeout=timeout_s)
     except (OSError, TimeoutError) as exc:
         raise ExecutorError(f"--scheduler {scheduler}: no Dask scheduler answered within {timeout_s:g} s") from exc
+
+
+def _process_init(parent_pid: int) -> None:
+    """A local worker process: ``interrupts.worker_init`` and one thread per job."""
+    from .threads import THREADS_ENV
+
+    worker_init(parent_pid)
+    os.environ[THREADS_ENV] = "1"
 
 
 def map_tasks(fn: Callable[..., Any], jobs: Sequence[tuple], workers: int | None = None,
@@ -92,7 +102,7 @@ def map_tasks(fn: Callable[..., Any], jobs: Sequence[tuple], workers: int | None
             tick(len(out), len(jobs))
         return out
     pool = ProcessPoolExecutor(max_workers=min(n, len(jobs)), mp_context=mp.get_context("fork"),
-                               initializer=worker_init, initargs=(os.getpid(),))
+                               initializer=_process_init, initargs=(os.getpid(),))
     try:
         futures = [pool.submit(fn, *job) for job in jobs]
         for done, _ in enumerate(as_completed(futures), 1):

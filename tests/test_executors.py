@@ -20,6 +20,18 @@ def test_map_tasks_keeps_the_order_in_process_and_in_processes():
     assert map_tasks(_power, jobs, workers=2) == expected
 
 
+def _threads_in_worker(_: int) -> int:
+    from mbs_pendulum.threads import thread_count
+
+    return thread_count()
+
+
+def test_local_worker_processes_run_one_thread_each(monkeypatch):
+    """The processes share the cores already: inside them ``thread_map`` runs serially."""
+    monkeypatch.setenv("MBS_PENDULUM_THREADS", "2")
+    assert map_tasks(_threads_in_worker, [(k,) for k in range(3)], workers=2) == [1, 1, 1]
+
+
 def test_an_unreachable_scheduler_is_one_clear_error():
     pytest.importorskip("distributed")
     with pytest.raises(ExecutorError, match="scheduler"):
