@@ -26,6 +26,11 @@ from numba.extending import overload
 from scipy.integrate._ivp import dop853_coefficients as _dop
 
 N_STAGES = _dop.N_STAGES  # 12
+#: integer arguments for compiled call sites: np.int64 values, not literals, so that a callee
+#: is compiled once for all its call sites (numba compiles a specialisation of its own for a
+#: literal argument: event_segment, the stage loops and the error measure were compiled two
+#: and three times each on a first run)
+ZERO, ONE = np.int64(0), np.int64(1)
 A = np.ascontiguousarray(_dop.A, dtype=float)
 B = np.ascontiguousarray(_dop.B, dtype=float)
 C = np.ascontiguousarray(_dop.C, dtype=float)

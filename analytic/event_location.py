@@ -17,7 +17,7 @@ import numpy as np
 
 from ._dop853_steps import dense_coefficients, error_norm
 from .constrained import constrained_rhs, free_stages, gap, stages
-from .dop853 import (N_STAGES, copy_into, copy_row, eval_dense, eval_dense_row, start_step, start_step_trial,
+from .dop853 import (ONE, ZERO, N_STAGES, copy_into, copy_row, eval_dense, eval_dense_row, start_step, start_step_trial,
                      state_size, step_factor)
 
 EVENT_XTOL_S = 1e-13
@@ -27,7 +27,7 @@ NSUB = 8
 @nb.njit(cache=True, error_model="numpy", inline="always")
 def _dense(t_old, h, y_old, y, Kst, F, ytmp, C, p, work, G, act, beta, lam, n2):
     """The extra stages 13..15 and the 7 x n interpolation coefficients F of the last step."""
-    stages(N_STAGES + 1, 16, t_old, y_old, h, Kst, ytmp, ytmp, C, p, work, G, act, beta, lam, n2)
+    stages(N_STAGES + ONE, ONE * 16, t_old, y_old, h, Kst, ytmp, ytmp, C, p, work, G, act, beta, lam, n2)
     dense_coefficients(h, y_old, y, Kst, F, n2)
 
 
@@ -145,7 +145,7 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
     t = t0
     y = y0.copy()
     # the field through ``stages`` only (stage 0 is f(t, y)), so the kernels are compiled once
-    stages(0, 1, t, y, 0.0, Kst, ytmp, ytmp, C, p, work, G, act, beta, lam, n2)
+    stages(ZERO, ONE, t, y, 0.0, Kst, ytmp, ytmp, C, p, work, G, act, beta, lam, n2)
     nfev = 1
     if G is not None:
         for w in range(nw):
@@ -155,7 +155,7 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
         h_, d1 = start_step_trial(y, Kst[0], rtol, atol)
         for i in range(ns):
             ytmp[i] = y[i] + h_ * Kst[0, i]
-        stages(0, 1, t + h_, ytmp, 0.0, F, ys, ys, C, p, work, G, act, beta, lam, n2)  # F[0]: scratch
+        stages(ZERO, ONE, t + h_, ytmp, 0.0, F, ys, ys, C, p, work, G, act, beta, lam, n2)  # F[0]: scratch
         nfev += 1
         h = start_step(y, Kst[0], F[0], h_, d1, rtol, atol)
     n_eval = t_eval.size
@@ -181,11 +181,11 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
             # the step; the free field calls its stages directly: the inlined ``stages`` would
             # take a reference to each of its array arguments per call (two atomic operations each)
             if G is None and work is None:
-                free_stages(1, N_STAGES + 1, t, y, h, Kst, ynew, ytmp, C, p, n2)
+                free_stages(ONE, N_STAGES + ONE, t, y, h, Kst, ynew, ytmp, C, p, n2)
             else:
-                stages(1, N_STAGES + 1, t, y, h, Kst, ynew, ytmp, C, p, work, G, act, beta, lam, n2)
+                stages(ONE, N_STAGES + ONE, t, y, h, Kst, ynew, ytmp, C, p, work, G, act, beta, lam, n2)
             nfev += N_STAGES
-            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, 0, n2)
+            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, ZERO, n2)
             fac = step_factor(err)
             if err < 1.0:
                 break
@@ -255,7 +255,7 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
         if i_out < n_eval and t_eval[i_out] <= t_new:
             if not dense_done:
                 if G is None and work is None:  # the free field: no inlined ``stages`` (see the step)
-                    free_stages(N_STAGES + 1, 16, t, y, h, Kst, ytmp, ytmp, C, p, n2)
+                    free_stages(N_STAGES + ONE, ONE * 16, t, y, h, Kst, ytmp, ytmp, C, p, n2)
                     dense_coefficients(h, y, ynew, Kst, F, n2)
                 else:
                     _dense(t, h, y, ynew, Kst, F, ytmp, C, p, work, G, act, beta, lam, n2)

@@ -31,6 +31,7 @@ from .chain import Array
 from .constrained import constrained_rhs, gap, mass_matrix_p
 from . import dop853
 from .dynamics import ChainModel, base_size, kernel_work
+from .dop853 import ZERO
 from .event_location import EVENT_XTOL_S, event_segment
 from .event_log import Event, EventLog, EventRecord
 from .impact_law import _kinetic, impact_map, solve_lcp
@@ -126,7 +127,7 @@ def integrate_events(
     y = x0.copy()
     active: list[int] = []
     h = -1.0
-    i_out = 0
+    i_out = ZERO
     nfev = 0
     n_events = 0
     same_t = 0

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 from .chain import Array
-from .dop853 import C, state_token
+from .dop853 import ZERO, C, state_token
 from .event_location import event_segment
 from .dynamics import ChainModel, base_size, kernel_work
 
@@ -46,7 +46,7 @@ def _segments(cuts, taus, y0, rtol, atol, t_eval, out, max_steps, C, p, work, i_
     act = np.zeros(0, dtype=np.int64)
     y = y0.copy()
     h = -1.0
-    i_out = 0
+    i_out = ZERO
     nfev = 0
     for k in range(cuts.size - 1):
         a = cuts[k]

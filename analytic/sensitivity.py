@@ -49,7 +49,7 @@ import numpy as np
 from ._unrolled import rhs_into
 from .chain import Array
 from ._dop853_steps import dense_coefficients, error_norm, stage_sum
-from .dop853 import C, N_STAGES, copy_into, copy_row, eval_dense_row, start_step, start_step_trial, step_factor
+from .dop853 import ONE, ZERO, C, N_STAGES, copy_into, copy_row, eval_dense_row, start_step, start_step_trial, step_factor
 from .dynamics import (ChainModel, base_size, force_jacobian, kernel_work, smooth_effects,
                        work_size)
 from .integrate import IntegrationError
@@ -230,9 +230,9 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
             h = t1 - t
             last = True
         while True:
-            _advance(1, N_STAGES + 1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf)
+            _advance(ONE, N_STAGES + ONE, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf)
             nfev += N_STAGES
-            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, 0, ns)
+            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, ZERO, ns)
             if N > ns:  # the sensitivities at SENSITIVITY_RTOL_FACTOR x rtol, the state's atol
                 err_s, finite_s = error_norm(Kst, y, ynew, h, SENSITIVITY_RTOL_FACTOR * rtol, atol, ns, N)
                 err = max(err, err_s)
@@ -246,7 +246,7 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
                 return h, i_out, nfev, (1 if finite else 2)
         t_new = t1 if last else t + h
         if i_out < n_eval and t_eval[i_out] <= t_new:
-            _advance(N_STAGES + 1, 16, t, y, h, Kst, ytmp, ytmp, p, fx, V, m_p, rows, buf)
+            _advance(N_STAGES + ONE, ONE * 16, t, y, h, Kst, ytmp, ytmp, p, fx, V, m_p, rows, buf)
             nfev += 3
             dense_coefficients(h, y, ynew, Kst, F, N)
             while i_out < n_eval and t_eval[i_out] <= t_new:
@@ -274,7 +274,7 @@ def _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, m
     fm = np.empty(ns)
     fp = np.empty(ns)
     h = -1.0
-    i_out = 0
+    i_out = ZERO
     nfev = 0
     for k in range(cuts.size - 1):
         a = cuts[k]
