@@ -28,9 +28,10 @@ import numba as nb
 import numpy as np
 
 from ._dop853_steps import stage_sum
-from ._unrolled import rhs_free, rhs_into
+from ._unrolled import rhs_into
 from .chain import Array
 from .dop853 import N_STAGES
+from .kernel_select import rhs_free_sized
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -143,12 +144,13 @@ def add_reactions(y, out, p, G, act, beta, lam):
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
 def free_stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, n2):
-    """``stages`` over the free field without effects (``rhs_free``): no array allocated,
+    """``stages`` over the free field without effects (``rhs_free``, the kernel of n = n2 / 2
+    only where n2 is a ``dop853.state_token``: ``kernel_select``): no array allocated,
     compiled without reference counting (the rows K_s are then views at no cost)."""
     for s in range(s0, s1):
         arg = ynew if s == N_STAGES else ytmp  # no reference count to take here
         stage_sum(Kst, s, y, h, arg, n2)
-        rhs_free(t + C[s] * h, arg, Kst[s], p)
+        rhs_free_sized(n2, t + C[s] * h, arg, Kst[s], p)
 
 
 @nb.njit(cache=True, error_model="numpy")

@@ -49,12 +49,12 @@ import numpy as np
 from ._unrolled import rhs_into
 from .chain import Array
 from ._dop853_steps import dense_coefficients, error_norm, stage_sum
-from .dop853 import ONE, ZERO, C, N_STAGES, copy_into, copy_row, eval_dense_row, start_step, start_step_trial, step_factor
+from .dop853 import ONE, ZERO, C, N_STAGES, state_token, copy_into, copy_row, eval_dense_row, start_step, start_step_trial, step_factor
 from .dynamics import (ChainModel, base_size, force_jacobian, kernel_work, smooth_effects,
                        work_size)
 from .integrate import IntegrationError
 from .parameter_derivatives import parameter_forces
-from ._sensitivity_free import sensitivity_free
+from .kernel_select import rhs_free_sized, sensitivity_free_sized
 
 TWO_OVER_PI = 2.0 / np.pi
 #: central-difference step in the scaled unknowns for d f / d p with effects on
@@ -157,42 +157,52 @@ def _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf):
 
 
 @nb.njit(cache=True, error_model="numpy", _nrt=False)
-def _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p):
+def _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p, n2):
     """``_stages`` with the generated free field (``_sensitivity_free``, no effect on, n <=
-    MAX_UNROLLED), without reference counting."""
+    MAX_UNROLLED; n2: the state x's ``dop853.state_token``, ``kernel_select``), without
+    reference counting."""
     ns = 2 * int(p[0])
     m = (y.size - ns) // ns
     for s in range(s0, s1):
         if s == N_STAGES:
             stage_sum(Kst, s, y, h, ynew, y.size)
-            sensitivity_free(t + h, ynew, Kst[s], p, m, m_p, V)
+            sensitivity_free_sized(n2, t + h, ynew, Kst[s], p, m, m_p, V)
         else:
             stage_sum(Kst, s, y, h, ytmp, y.size)
-            sensitivity_free(t + C[s] * h, ytmp, Kst[s], p, m, m_p, V)
+            sensitivity_free_sized(n2, t + C[s] * h, ytmp, Kst[s], p, m, m_p, V)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _field(t, y, out, p, fx, V, m_p, rows, buf):
+def _field(t, y, out, p, fx, V, m_p, rows, buf, n2):
     """The variational field: the generated free one where fx is None (numba prunes by its
     type), else ``sensitivity_field``."""
     if fx is None:
         ns = 2 * int(p[0])
-        sensitivity_free(t, y, out, p, (y.size - ns) // ns, m_p, V)
+        sensitivity_free_sized(n2, t, y, out, p, (y.size - ns) // ns, m_p, V)
     else:
         sensitivity_field(t, y, out, p, fx, V, m_p, rows, buf)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _advance(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf):
+def _state_field(t, x, out, p, fx, n2):
+    """dx/dt of the state alone: the free kernel of n2's n where fx is None, else ``rhs_into``."""
+    if fx is None:
+        rhs_free_sized(n2, t, x, out, p)
+    else:
+        rhs_into(t, x, out, p, fx)
+
+
+@nb.njit(cache=True, error_model="numpy", inline="always")
+def _advance(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf, n2):
     """Stages s0 <= s < s1 by ``_stages_free`` where fx is None, else ``_stages``."""
     if fx is None:
-        _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p)
+        _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p, n2)
     else:
         _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, m_p, rows, buf):
+def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, m_p, rows, buf, n2):
     """Advance y in place from t0 to t1, writing the samples t_eval in (t0, t1] (and t0 if
     i_out is at it); error measured on the state x = y[:2n]. Returns (h_next, i_out, n_fev,
     status): 0 ok, 1 step underflow, 2 non-finite, 3 too many steps."""
@@ -202,13 +212,13 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
     F = np.zeros((7, N))
     ytmp = np.empty(N)
     ynew = np.empty(N)
-    _field(t0, y, Kst[0], p, fx, V, m_p, rows, buf)
+    _field(t0, y, Kst[0], p, fx, V, m_p, rows, buf, n2)
     nfev = 1
     if h <= 0.0:
         h_, d1 = start_step_trial(y[:ns], Kst[0, :ns], rtol, atol)
         for i in range(N):
             ytmp[i] = y[i] + h_ * Kst[0, i]
-        _field(t0 + h_, ytmp, F[0], p, fx, V, m_p, rows, buf)
+        _field(t0 + h_, ytmp, F[0], p, fx, V, m_p, rows, buf, n2)
         nfev += 1
         h = start_step(y[:ns], Kst[0, :ns], F[0, :ns], h_, d1, rtol, atol)
     n_eval = t_eval.size
@@ -230,7 +240,7 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
             h = t1 - t
             last = True
         while True:
-            _advance(ONE, N_STAGES + ONE, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf)
+            _advance(ONE, N_STAGES + ONE, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf, n2)
             nfev += N_STAGES
             err, finite = error_norm(Kst, y, ynew, h, rtol, atol, ZERO, ns)
             if N > ns:  # the sensitivities at SENSITIVITY_RTOL_FACTOR x rtol, the state's atol
@@ -246,7 +256,7 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
                 return h, i_out, nfev, (1 if finite else 2)
         t_new = t1 if last else t + h
         if i_out < n_eval and t_eval[i_out] <= t_new:
-            _advance(N_STAGES + ONE, ONE * 16, t, y, h, Kst, ytmp, ytmp, p, fx, V, m_p, rows, buf)
+            _advance(N_STAGES + ONE, ONE * 16, t, y, h, Kst, ytmp, ytmp, p, fx, V, m_p, rows, buf, n2)
             nfev += 3
             dense_coefficients(h, y, ynew, Kst, F, N)
             while i_out < n_eval and t_eval[i_out] <= t_new:
@@ -262,7 +272,7 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
 
 @nb.njit(cache=True, error_model="numpy", nogil=True)
 def _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, max_steps, p, fx, V, m_p, i_tau,
-              rows, buf):
+              rows, buf, n2):
     """All smooth pieces [cuts_k, cuts_k+1] (drive taus_k, d taus_k / d z = dtaus[k]), with the
     switch jump of the sensitivities at each inner cut (column cut_col[k], d t_s / d z_col =
     cut_dt[k]; cut_col -1: the instant depends on no unknown). Returns (i_out, n_fev, status,
@@ -282,9 +292,9 @@ def _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, m
         if b <= a:
             continue
         if k > 0 and cut_col[k] >= 0:
-            rhs_into(a, y[:ns], fm, p, fx)  # p still holds the previous piece's drive
+            _state_field(a, y[:ns], fm, p, fx, n2)  # p still holds the previous piece's drive
             p[i_tau] = taus[k]
-            rhs_into(a, y[:ns], fp, p, fx)
+            _state_field(a, y[:ns], fp, p, fx, n2)
             c = cut_col[k]
             for i in range(ns):
                 y[ns + i * m + c] += (fm[i] - fp[i]) * cut_dt[k]
@@ -292,7 +302,7 @@ def _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, m
         for c in range(m_p):
             V[i_tau, c] = dtaus[k, c]
         h, i_out, nf, status = _segment(a, b, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, m_p, rows,
-                                       buf)
+                                       buf, n2)
         nfev += nf
         if status != 0:
             return i_out, nfev, status, k
@@ -344,6 +354,7 @@ class SensitivityRun:
         self.rows = np.flatnonzero(np.any(V[:base_size(n)] != 0.0, axis=1)
                                    | (np.arange(base_size(n)) == self.i_tau)).astype(np.int64)
         self.p, self.V, self.buf = p, V, sensitivity_buffers(p)
+        self.n2 = state_token(self.ns)  # the kernels of this n only (``kernel_select``)
         self.rtol, self.atol, self.max_steps = float(rtol), float(atol), int(max_steps)
 
     def __call__(self, x0: Array, S0: Array) -> tuple[Array, Array]:
@@ -355,7 +366,7 @@ class SensitivityRun:
         out = np.full((t_eval.size, y0.size), np.nan)
         i_out, _, status, k = _segments(self.cuts, self.taus, self.dtaus, self.cut_col, self.cut_dt, y0, self.rtol,
                                         self.atol, t_eval, out, self.max_steps, self.p, self.fx, self.V, self.m_p,
-                                        self.i_tau, self.rows, self.buf)
+                                        self.i_tau, self.rows, self.buf, self.n2)
         if status != 0:
             why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
             raise IntegrationError(f"sensitivity integration failed at t = {self.cuts[k]:.6g}..{self.cuts[k + 1]:.6g} s:"
