@@ -343,7 +343,12 @@ class IdentificationProblem:
         return True
 
     def run_residual(self, k: int, values: dict[str, float], x0: np.ndarray) -> np.ndarray:
-        e = self.simulate_run(k, values, x0) - self.runs[k].psi
+        return self._run_error(k, self.simulate_run(k, values, x0))
+
+    def _run_error(self, k: int, angles: np.ndarray) -> np.ndarray:
+        """Run k's residual rows from its model angles (with offsets): FAILED_RESIDUAL_RAD
+        where the model failed."""
+        e = angles - self.runs[k].psi
         return np.where(np.isfinite(e), e, FAILED_RESIDUAL_RAD).ravel()
 
     def residuals(self, z: np.ndarray) -> np.ndarray:
@@ -358,12 +363,9 @@ class IdentificationProblem:
             models = [self.run_model(k, values, x0s[k])[:2] for k in range(len(self.runs))]
             sims = thread_map(lambda k: self._integrate_run(k, *models[k]), range(len(self.runs)))
             offset = self.structure.sensor_offset(values)
-            parts = []
-            for k, sim in enumerate(sims):
-                self.evaluations += self.runs[k].duration_s / self.total_duration_s
-                e = (sim + offset) - self.runs[k].psi
-                parts.append(np.where(np.isfinite(e), e, FAILED_RESIDUAL_RAD).ravel())
-            r = np.concatenate(parts)
+            for run in self.runs:  # counted per run, as simulate_run counts
+                self.evaluations += run.duration_s / self.total_duration_s
+            r = np.concatenate([self._run_error(k, sim + offset) for k, sim in enumerate(sims)])
         self._cache.clear()
         self._cache[key] = r
         return r

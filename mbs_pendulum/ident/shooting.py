@@ -149,13 +149,12 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
             except IntegrationError:
                 return x0, float("inf")
 
-        fitted = dict(zip(windows, thread_map(window_fit, windows)))
+        by_run: dict[int, list[float]] = {k: [] for k in open_runs}
+        for (k, a, _), (x0, e) in zip(windows, thread_map(window_fit, windows)):
+            guesses[(k, a)] = x0
+            by_run[k].append(e)
         for k in sorted(open_runs):
-            run, rms = runs[k], []
-            for (kk, a, b), (x0, e) in fitted.items():
-                if kk == k:
-                    guesses[(k, a)] = x0
-                    rms.append(e)
+            run, rms = runs[k], by_run[k]
             pooled += rms
             if not (rms and max(rms) <= threshold):
                 open_runs.discard(k)  # this run's horizon stays at the last accepted
