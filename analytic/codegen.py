@@ -246,7 +246,8 @@ def _loads_offset(n: int) -> int:
 
 def rhs_source(n: int, effects: bool = True) -> str:
     """Python source of the unrolled kernel for n links (eq. 2 + eq. 3 + forcing + the gas
-    load where its block is on): with the effects' terms (``rhs_into_<n>``) or without them (``rhs_free_<n>``, no work array)."""
+    load where its block is on): with the effects' terms and the gas load (``rhs_into_<n>``) or
+    without either (``rhs_free_<n>``, no work array)."""
     nn = n * n
     oMg = 1 + nn
     oT, oE, oC, oF = oMg + n, oMg + 2 * n, oMg + 3 * n, oMg + 4 * n
@@ -285,12 +286,15 @@ def rhs_source(n: int, effects: bool = True) -> str:
             a(f"        r{i} = work[{wr + i}]")
 
     # the gas load (analytic.gas_load): its generalised forces through out[n:2n], at the
-    # loads' block behind the effects' block (p[packed_size(n)] its switch)
-    oL = _loads_offset(n)
-    a(f"    if p[{oL}] != 0.0:")
-    a(f"        generalised_forces(x, p, {oL}, {n}, out, {n})")
-    for i in range(n):
-        a(f"        r{i} += out[{n + i}]")
+    # loads' block behind the effects' block (p[packed_size(n)] its switch); not in the free
+    # kernels (a load on gives a work array, ``dynamics.kernel_work``), whose first run then
+    # does not compile the gas load's three functions (~0.9 s)
+    if effects:
+        oL = _loads_offset(n)
+        a(f"    if p[{oL}] != 0.0:")
+        a(f"        generalised_forces(x, p, {oL}, {n}, out, {n})")
+        for i in range(n):
+            a(f"        r{i} += out[{n + i}]")
 
     L += cholesky_lines(n)
     for i in range(n):

@@ -6,7 +6,7 @@ with every product a scalar."""
 from __future__ import annotations
 
 #: the generators' version (written into the generated modules' docstrings)
-GENERATOR_VERSION = 5
+GENERATOR_VERSION = 6
 #: the largest n with an unrolled kernel
 MAX_UNROLLED = 4
 

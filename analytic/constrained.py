@@ -28,10 +28,9 @@ import numba as nb
 import numpy as np
 
 from ._dop853_steps import stage_sum
-from ._unrolled import rhs_into
 from .chain import Array
 from .dop853 import N_STAGES
-from .kernel_select import rhs_free_sized
+from .kernel_select import rhs_free_sized, rhs_sized
 
 
 @nb.njit(cache=True, error_model="numpy")
@@ -88,9 +87,11 @@ def chol_solve(L, n, b):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def constrained_rhs(t, y, out, p, work, G, act, beta, lam):
-    """Constrained right-hand side (1)-(2); lam[:len(act)] receives lambda_S."""
-    rhs_into(t, y, out, p, work)
+def constrained_rhs(t, y, out, p, work, G, act, beta, lam, n2=None):
+    """Constrained right-hand side (1)-(2); lam[:len(act)] receives lambda_S. n2, where given,
+    the state's ``dop853.state_token``: the free field then compiles its n's kernel only
+    (``kernel_select.rhs_sized``)."""
+    rhs_sized(n2, t, y, out, p, work)
     if G is not None:  # G None: no contacts (pruned at compile time)
         if act.size:
             add_reactions(y, out, p, G, act, beta, lam)
@@ -174,13 +175,13 @@ def stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, work, G, act, beta, lam, n2):
     for s in range(s0, s1):
         if s == N_STAGES:
             stage_sum(Kst, s, y, h, ynew, n2)
-            rhs_into(t + h, ynew, Kst[s], p, work)
+            rhs_sized(n2, t + h, ynew, Kst[s], p, work)
             if G is not None:
                 if act.size:
                     add_reactions(ynew, Kst[s], p, G, act, beta, lam)
         else:
             stage_sum(Kst, s, y, h, ytmp, n2)
-            rhs_into(t + C[s] * h, ytmp, Kst[s], p, work)
+            rhs_sized(n2, t + C[s] * h, ytmp, Kst[s], p, work)
             if G is not None:
                 if act.size:
                     add_reactions(ytmp, Kst[s], p, G, act, beta, lam)

@@ -91,13 +91,14 @@ def work_size(n: int) -> int:
 
 
 def kernel_work(p: Array) -> Array | None:
-    """The scratch array the kernels need with p: None where no effect is on and n <=
-    MAX_UNROLLED (``rhs_into`` and ``jacobian_with`` then compile and run without the effects'
-    terms: a run without effects never compiles them), else work_size(n) floats."""
+    """The scratch array the kernels need with p: None where no effect and no load is on and
+    n <= MAX_UNROLLED (``rhs_into`` and ``jacobian_with`` then compile and run without the
+    effects' and the gas load's terms: a run without them never compiles them), else
+    work_size(n) floats."""
     from ._unrolled import MAX_UNROLLED  # generated module; imports this one
 
     n = int(p[0])
-    if p[base_size(n)] == 0.0 and n <= MAX_UNROLLED:
+    if p[base_size(n)] == 0.0 and p[packed_size(n)] == 0.0 and n <= MAX_UNROLLED:
         return None
     return np.empty(work_size(n))
 
@@ -254,11 +255,12 @@ def _bearing_step(t, x, p, work, n, oX):
 
 def chain_rhs(t: float, x: Array, p: Array) -> Array:
     """dx/dt for x = (psi, psi_dot) [rad, rad/s], by the compiled kernel for this n."""
-    from ._unrolled import rhs_into  # generated module; imports this one
+    from .kernel_select import field_kernel  # imports the generated module, which imports this one
 
     x = np.ascontiguousarray(x, dtype=float)
     out = np.empty(x.size)
-    rhs_into(float(t), x, out, p, kernel_work(p))
+    work = kernel_work(p)
+    field_kernel(p, work)(float(t), x, out, p, work)
     return out
 
 

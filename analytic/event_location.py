@@ -22,6 +22,10 @@ from .dop853 import (ONE, ZERO, N_STAGES, copy_into, copy_row, eval_dense, eval_
 
 EVENT_XTOL_S = 1e-13
 NSUB = 8
+#: the event kinds of ``_first_crossing`` and ``_event_value`` as np.bool_ constants, not
+#: literals: each helper then compiles once for both kinds (a literal True and False compiled
+#: ``_first_crossing``, ``_illinois`` and ``_event_value`` twice each, ~1.3 s of a first run)
+GAP, REACTION = np.bool_(True), np.bool_(False)
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
@@ -32,19 +36,19 @@ def _dense(t_old, h, y_old, y, Kst, F, ytmp, C, p, work, G, act, beta, lam, n2):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J):
+def _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J, n2):
     """g of contact idx (is_gap) or lambda of active slot idx at theta th of the step."""
     n = int(p[0])
-    eval_dense(F, y_old, th, ys, ys.size)
+    eval_dense(F, y_old, th, ys, n2)
     if is_gap:
         g, gd, jd = gap(G, idx, n, ys, J)
         return g
-    constrained_rhs(t + th * h, ys, out, p, work, G, act, beta, lam)
+    constrained_rhs(t + th * h, ys, out, p, work, G, act, beta, lam, n2)
     return lam[idx]
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _illinois(is_gap, idx, t, h, th_a, f_a, th_b, f_b, F, y_old, ys, out, p, work, G, act, beta, lam, J, xtol):
+def _illinois(is_gap, idx, t, h, th_a, f_a, th_b, f_b, F, y_old, ys, out, p, work, G, act, beta, lam, J, xtol, n2):
     """Root of the event function in [th_a, th_b] (f_a > 0 >= f_b): the Illinois method."""
     side = 0
     for _ in range(200):
@@ -53,7 +57,7 @@ def _illinois(is_gap, idx, t, h, th_a, f_a, th_b, f_b, F, y_old, ys, out, p, wor
         th = (th_a * f_b - th_b * f_a) / (f_b - f_a)
         if not (th_a < th < th_b):
             th = 0.5 * (th_a + th_b)
-        f = _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J)
+        f = _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J, n2)
         if f > 0.0:
             th_a, f_a = th, f
             if side == 1:
@@ -69,7 +73,7 @@ def _illinois(is_gap, idx, t, h, th_a, f_a, th_b, f_b, F, y_old, ys, out, p, wor
 
 @nb.njit(cache=True, error_model="numpy")
 def _first_crossing(is_gap, idx, f_start, f_end, armed, arm_tol, best_th, t, h, F, y_old, ys, out, p, work, G, act,
-                    beta, lam, J, xtol):
+                    beta, lam, J, xtol, n2):
     """The first crossing (> 0 to <= 0) of an event function over the step's NSUB sub-intervals,
     located by ``_illinois`` when it starts before ``best_th`` (else theta = 2, none).
 
@@ -87,7 +91,7 @@ def _first_crossing(is_gap, idx, f_start, f_end, armed, arm_tol, best_th, t, h, 
         if is_gap and s == NSUB:
             f = f_end
         else:
-            f = _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J)
+            f = _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J, n2)
             if not is_gap:
                 n_ev += 1
         if f > arm_tol:
@@ -96,11 +100,11 @@ def _first_crossing(is_gap, idx, f_start, f_end, armed, arm_tol, best_th, t, h, 
             r = 2.0
             if th_prev < best_th:
                 if not is_gap and s == 1:
-                    f_prev = _event_value(False, idx, t, h, 0.0, F, y_old, ys, out, p, work, G, act, beta, lam, J)
+                    f_prev = _event_value(REACTION, idx, t, h, 0.0, F, y_old, ys, out, p, work, G, act, beta, lam, J, n2)
                     if f_prev <= 0.0:
                         f_prev = 1e-300
                 r = _illinois(is_gap, idx, t, h, th_prev, f_prev, th, f, F, y_old, ys, out, p, work, G, act, beta,
-                              lam, J, xtol)
+                              lam, J, xtol, n2)
             return r, arm, True, n_ev
         th_prev = th
         f_prev = f
@@ -219,9 +223,9 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
                 # gap crossings, then reactions reaching zero: the first sub-interval with a sign change
                 for w in range(nw):
                     k = watch[w]
-                    r, arm, crossed, _ = _first_crossing(True, k, g0[w], g1[w], armed[w] or g0[w] > arm_tol, arm_tol,
+                    r, arm, crossed, _ = _first_crossing(GAP, k, g0[w], g1[w], armed[w] or g0[w] > arm_tol, arm_tol,
                                                          best_th, t, h, F, y, ys, tmp, p, work, G, act, beta, lam, J,
-                                                         xtol)
+                                                         xtol, n2)
                     if r < best_th:
                         best_th, best_idx, best_kind = r, k, 1
                     if not crossed and not arm and g1[w] < -pen_tol and best_kind == 0:
@@ -231,8 +235,8 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
                 for q in range(m_act):
                     if lam_end[q] >= 0.0:
                         continue
-                    r, _, _, n_ev = _first_crossing(False, q, 1.0, 0.0, True, arm_tol, best_th, t, h, F, y, ys, tmp, p,
-                                                    work, G, act, beta, lam, J, xtol)
+                    r, _, _, n_ev = _first_crossing(REACTION, q, 1.0, 0.0, np.bool_(True), arm_tol, best_th, t, h, F, y, ys, tmp, p,
+                                                    work, G, act, beta, lam, J, xtol, n2)
                     nfev += n_ev
                     if r < best_th:
                         best_th, best_idx, best_kind = r, q, 2

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._unrolled import rhs_into
+from .kernel_select import field_kernel
 from .chain import Array
 from .constrained import constrained_rhs, gap, mass_matrix_p
 from . import dop853
@@ -74,10 +74,11 @@ class _Chain:
         self.p, self.G = p, G
         self.n = int(p[0])
         self.work = kernel_work(p)
+        self.field = field_kernel(p, self.work)
 
     def acc0(self, t: float, y: Array) -> Array:
         out = np.empty(y.size)
-        rhs_into(float(t), y, out, self.p, self.work)
+        self.field(float(t), y, out, self.p, self.work)
         return out[self.n:2 * self.n]
 
     def gjd(self, k: int, y: Array) -> tuple[float, float, float, Array]:
@@ -328,7 +329,7 @@ def contact_reactions(model: ChainModel, contacts: list[Contact], traj: Trajecto
         p = model.packed(model.forcing.segment_value(t, t))
         lam = np.zeros(act.size)
         constrained_rhs(float(t), np.ascontiguousarray(traj.x[i]), np.empty(traj.x.shape[1]), p,
-                        kernel_work(p), G, act, s.baumgarte_per_s, lam)
+                        kernel_work(p), G, act, s.baumgarte_per_s, lam, dop853.state_token(2 * n))
         out[i, act] = lam
     return out
 

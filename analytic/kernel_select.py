@@ -13,12 +13,13 @@ effects (``dynamics.kernel_work`` None), here with n2 = 2n.
 
 from __future__ import annotations
 
+import numba as nb
 from numba.core import types
 from numba.extending import overload
 
 from . import _sensitivity_free, _unrolled
 from ._sensitivity_free import sensitivity_free
-from ._unrolled import MAX_UNROLLED, rhs_free
+from ._unrolled import MAX_UNROLLED, rhs_free, rhs_into
 
 
 def token_links(n2) -> int:
@@ -26,6 +27,18 @@ def token_links(n2) -> int:
     if isinstance(n2, types.BaseTuple) and len(n2) % 2 == 0 and 1 <= len(n2) // 2 <= MAX_UNROLLED:
         return len(n2) // 2
     return 0
+
+
+def field_kernel(p, work):
+    """The compiled field f(t, x, out, p, work) to call from Python for the packed model p:
+    the free kernel of n = p[0] alone where ``work`` is None and n <= MAX_UNROLLED (a first
+    call then compiles that kernel only, not ``rhs_into``'s dispatch over every n), else
+    ``rhs_into``."""
+    n = int(p[0])
+    if work is None and 1 <= n <= MAX_UNROLLED:
+        kernel = getattr(_unrolled, f"rhs_free_{n}")
+        return lambda t, x, out, p, work: kernel(t, x, out, p)
+    return rhs_into
 
 
 def rhs_free_sized(n2, t, x, out, p):
@@ -40,6 +53,31 @@ def _rhs_free_sized(n2, t, x, out, p):
         return lambda n2, t, x, out, p: rhs_free(t, x, out, p)
     kernel = getattr(_unrolled, f"rhs_free_{n}")
     return lambda n2, t, x, out, p: kernel(t, x, out, p)
+
+
+@nb.njit(cache=True, error_model="numpy")
+def _rhs_with_work(t, x, out, p, work):
+    """``rhs_into`` with a work array, called (not IR-inlined) from ``rhs_sized``: numba's
+    inlining of the inline="always" ``rhs_into`` into an inlined overload leaves a variable
+    out of scope (a NumbaIRAssumptionWarning on every compile)."""
+    rhs_into(t, x, out, p, work)
+
+
+def rhs_sized(n2, t, x, out, p, work):
+    """``rhs_into(t, x, out, p, work)``; with ``work`` None (no effect on, n <= MAX_UNROLLED)
+    and a state token n2, the free kernel of n = n2 / 2 only (module docstring)."""
+    rhs_into(t, x, out, p, work)
+
+
+@overload(rhs_sized, inline="always")
+def _rhs_sized(n2, t, x, out, p, work):
+    if not isinstance(work, types.NoneType):
+        return lambda n2, t, x, out, p, work: _rhs_with_work(t, x, out, p, work)
+    n = token_links(n2)
+    if not n:  # the run-time dispatch over n (rhs_into's branch for work None)
+        return lambda n2, t, x, out, p, work: rhs_free(t, x, out, p)
+    kernel = getattr(_unrolled, f"rhs_free_{n}")
+    return lambda n2, t, x, out, p, work: kernel(t, x, out, p)
 
 
 def sensitivity_free_sized(n2, t, y, out, p, m, m_p, V):

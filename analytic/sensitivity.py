@@ -54,7 +54,7 @@ from .dynamics import (ChainModel, base_size, force_jacobian, kernel_work, smoot
                        work_size)
 from .integrate import IntegrationError
 from .parameter_derivatives import parameter_forces
-from .kernel_select import rhs_free_sized, sensitivity_free_sized
+from .kernel_select import rhs_sized, sensitivity_free_sized
 
 TWO_OVER_PI = 2.0 / np.pi
 #: central-difference step in the scaled unknowns for d f / d p with effects on
@@ -184,15 +184,6 @@ def _field(t, y, out, p, fx, V, m_p, rows, buf, n2):
 
 
 @nb.njit(cache=True, error_model="numpy", inline="always")
-def _state_field(t, x, out, p, fx, n2):
-    """dx/dt of the state alone: the free kernel of n2's n where fx is None, else ``rhs_into``."""
-    if fx is None:
-        rhs_free_sized(n2, t, x, out, p)
-    else:
-        rhs_into(t, x, out, p, fx)
-
-
-@nb.njit(cache=True, error_model="numpy", inline="always")
 def _advance(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf, n2):
     """Stages s0 <= s < s1 by ``_stages_free`` where fx is None, else ``_stages``."""
     if fx is None:
@@ -292,9 +283,9 @@ def _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, m
         if b <= a:
             continue
         if k > 0 and cut_col[k] >= 0:
-            _state_field(a, y[:ns], fm, p, fx, n2)  # p still holds the previous piece's drive
+            rhs_sized(n2, a, y[:ns], fm, p, fx)  # p still holds the previous piece's drive
             p[i_tau] = taus[k]
-            _state_field(a, y[:ns], fp, p, fx, n2)
+            rhs_sized(n2, a, y[:ns], fp, p, fx)
             c = cut_col[k]
             for i in range(ns):
                 y[ns + i * m + c] += (fm[i] - fp[i]) * cut_dt[k]

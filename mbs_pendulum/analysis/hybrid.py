@@ -27,6 +27,7 @@ from typing import Callable
 
 import numpy as np
 
+from analytic.dop853 import state_token
 from analytic.dynamics import ChainModel, kernel_work
 from analytic.events import EventLog, EventRecord, EventSettings, integrate_events
 from analytic.limiters import Contact, pack
@@ -101,7 +102,8 @@ def propagate(model: ChainModel, contacts: list[Contact], x0: np.ndarray, t0: fl
         if b <= state["t"]:
             return
         cuts, taus = forcing_cuts(model, state["t"], b)
-        state["div"] += flow_variational(cuts, taus, h_max, x, Phi, p, work, i_tau, state["tau"], G, active, beta)
+        state["div"] += flow_variational(cuts, taus, h_max, x, Phi, p, work, i_tau, state["tau"], G, active, beta,
+                                         state_token(x.size))
         state["tau"] = float(taus[-1])
         state["t"] = b
 

@@ -39,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from analytic.constrained import constrained_rhs, gap, mass_matrix_p
+from analytic.dop853 import state_token
 from analytic.dynamics import kernel_work
 from analytic.event_log import EventRecord
 
@@ -91,7 +92,7 @@ def _field(p: np.ndarray, G: np.ndarray, t: float, y: np.ndarray, active, beta: 
     out = np.empty(2 * n)
     act = np.array(sorted(active), dtype=np.int64)
     constrained_rhs(float(t), np.ascontiguousarray(y[:2 * n]), out, p, kernel_work(p), G, act, beta,
-                    np.zeros(max(act.size, 1)))
+                    np.zeros(max(act.size, 1)), state_token(2 * n))
     return out
 
 

@@ -46,6 +46,7 @@ import numpy as np
 
 from analytic.dynamics import ChainModel, base_size, jacobian_with, kernel_work, smooth_effects
 from analytic.constrained import constrained_rhs
+from analytic.dop853 import state_token
 
 #: relative central-difference step of the constrained field's Jacobian
 FD_STEP = 1e-6
@@ -57,7 +58,7 @@ NO_ACTIVE = np.zeros(0, dtype=np.int64)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _differenced_jacobian(t, x, p, work, G, act, beta, J, ft):
+def _differenced_jacobian(t, x, p, work, G, act, beta, J, ft, token):
     """J, ft <- d f_c / d x, d f_c / d t of the (constrained) field by central differences."""
     n2 = x.size
     lam = np.zeros(act.size)
@@ -68,29 +69,29 @@ def _differenced_jacobian(t, x, p, work, G, act, beta, J, ft):
         hj = FD_STEP * max(1.0, abs(x[j]) if j < n2 else abs(t))
         if j < n2:
             xp[j] = x[j] + hj
-            constrained_rhs(t, xp, fp, p, work, G, act, beta, lam)
+            constrained_rhs(t, xp, fp, p, work, G, act, beta, lam, token)
             xp[j] = x[j] - hj
-            constrained_rhs(t, xp, fm, p, work, G, act, beta, lam)
+            constrained_rhs(t, xp, fm, p, work, G, act, beta, lam, token)
             xp[j] = x[j]
             for i in range(n2):
                 J[i, j] = (fp[i] - fm[i]) / (2.0 * hj)
         else:
-            constrained_rhs(t + hj, xp, fp, p, work, G, act, beta, lam)
-            constrained_rhs(t - hj, xp, fm, p, work, G, act, beta, lam)
+            constrained_rhs(t + hj, xp, fp, p, work, G, act, beta, lam, token)
+            constrained_rhs(t - hj, xp, fm, p, work, G, act, beta, lam, token)
             for i in range(n2):
                 ft[i] = (fp[i] - fm[i]) / (2.0 * hj)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _aug_deriv(t, x, Phi, p, work, dx, dPhi, n2, d, G, act, beta):
+def _aug_deriv(t, x, Phi, p, work, dx, dPhi, n2, d, G, act, beta, token):
     """dx = f(t, x) (constrained by the active set act); dPhi = A Phi with
     A = [[J, f_t], [0, 0]]; returns tr J."""
     lam = np.zeros(max(act.size, 1))
-    constrained_rhs(t, x, dx, p, work, G, act, beta, lam)
+    constrained_rhs(t, x, dx, p, work, G, act, beta, lam, token)
     if act.size > 0 or not smooth_effects(p):  # sliding, or a bearing term / drive lag on
         J = np.empty((n2, n2))
         ft = np.empty(n2)
-        _differenced_jacobian(t, x, p, work, G, act, beta, J, ft)
+        _differenced_jacobian(t, x, p, work, G, act, beta, J, ft, token)
     else:
         J, ft = jacobian_with(t, x, p, work)
     for i in range(n2):
@@ -122,7 +123,7 @@ def _rk4_stage(x, Phi, kx, kP, c, xt, Pt):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _rk4_segment(a, b, nsteps, x, Phi, p, work, G, act, beta):
+def _rk4_segment(a, b, nsteps, x, Phi, p, work, G, act, beta, token):
     """Advance (x, Phi) from a to b in nsteps RK4 steps in place; return integral of tr J."""
     n2 = x.size
     d = Phi.shape[0]
@@ -134,13 +135,13 @@ def _rk4_segment(a, b, nsteps, x, Phi, p, work, G, act, beta):
     integral = 0.0
     for s in range(nsteps):
         t = a + s * h
-        tr1 = _aug_deriv(t, x, Phi, p, work, k1, P1, n2, d, G, act, beta)
+        tr1 = _aug_deriv(t, x, Phi, p, work, k1, P1, n2, d, G, act, beta, token)
         _rk4_stage(x, Phi, k1, P1, 0.5 * h, xt, Pt)
-        tr2 = _aug_deriv(t + 0.5 * h, xt, Pt, p, work, k2, P2, n2, d, G, act, beta)
+        tr2 = _aug_deriv(t + 0.5 * h, xt, Pt, p, work, k2, P2, n2, d, G, act, beta, token)
         _rk4_stage(x, Phi, k2, P2, 0.5 * h, xt, Pt)
-        tr3 = _aug_deriv(t + 0.5 * h, xt, Pt, p, work, k3, P3, n2, d, G, act, beta)
+        tr3 = _aug_deriv(t + 0.5 * h, xt, Pt, p, work, k3, P3, n2, d, G, act, beta, token)
         _rk4_stage(x, Phi, k3, P3, h, xt, Pt)
-        tr4 = _aug_deriv(t + h, xt, Pt, p, work, k4, P4, n2, d, G, act, beta)
+        tr4 = _aug_deriv(t + h, xt, Pt, p, work, k4, P4, n2, d, G, act, beta, token)
         for i in range(n2):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         for i in range(d):
@@ -151,7 +152,7 @@ def _rk4_segment(a, b, nsteps, x, Phi, p, work, G, act, beta):
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _switch_saltation(t, x, Phi, p, work, i_tau, tau_old, tau_new, G, act, beta):
+def _switch_saltation(t, x, Phi, p, work, i_tau, tau_old, tau_new, G, act, beta, token):
     """Phi[:2n] += (f+ - f-) Phi[2n] at a forcing switch (f- with tau_old, f+ with tau_new)."""
     n2 = x.size
     d = Phi.shape[0]
@@ -159,9 +160,9 @@ def _switch_saltation(t, x, Phi, p, work, i_tau, tau_old, tau_new, G, act, beta)
     fp = np.empty(n2)
     lam = np.zeros(max(act.size, 1))
     p[i_tau] = tau_old
-    constrained_rhs(t, x, fm, p, work, G, act, beta, lam)
+    constrained_rhs(t, x, fm, p, work, G, act, beta, lam, token)
     p[i_tau] = tau_new
-    constrained_rhs(t, x, fp, p, work, G, act, beta, lam)
+    constrained_rhs(t, x, fp, p, work, G, act, beta, lam, token)
     if d > n2:
         for i in range(n2):
             for k in range(d):
@@ -169,11 +170,12 @@ def _switch_saltation(t, x, Phi, p, work, i_tau, tau_old, tau_new, G, act, beta)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def flow_variational(cuts, taus, h_max, x, Phi, p, work, i_tau, tau_prev, G, act, beta):
+def flow_variational(cuts, taus, h_max, x, Phi, p, work, i_tau, tau_prev, G, act, beta, token):
     """Integrate (x, Phi) over the smooth segments [cuts_k, cuts_k+1] with link-1 torque
     taus_k and the active contact set act, applying the switch saltation between segments
     (and at cuts_0 if tau_prev is a number different from taus_0). In place; returns the
-    integral of tr J over the span."""
+    integral of tr J over the span. token: ``dop853.state_token(x.size)`` (the field then
+    compiles its n's kernel only, ``analytic.kernel_select``) or None."""
     n = x.size // 2
     integral = 0.0
     prev = tau_prev
@@ -183,7 +185,7 @@ def flow_variational(cuts, taus, h_max, x, Phi, p, work, i_tau, tau_prev, G, act
         if b <= a:
             continue
         if not np.isnan(prev) and prev != taus[k]:
-            _switch_saltation(a, x, Phi, p, work, i_tau, prev, taus[k], G, act, beta)
+            _switch_saltation(a, x, Phi, p, work, i_tau, prev, taus[k], G, act, beta, token)
         p[i_tau] = taus[k]
         u = a
         while u < b:  # chunks of <= CHUNK_STEPS steps, each step <= h_max and <= ROT_STEP / |w|max
@@ -199,7 +201,7 @@ def flow_variational(cuts, taus, h_max, x, Phi, p, work, i_tau, tau_prev, G, act
             m = int(math.ceil((v - u) / h - 1e-9))
             if m < 1:
                 m = 1
-            integral += _rk4_segment(u, v, m, x, Phi, p, work, G, act, beta)
+            integral += _rk4_segment(u, v, m, x, Phi, p, work, G, act, beta, token)
             u = v
         prev = taus[k]
     return integral
@@ -247,7 +249,7 @@ class Propagator:
         b = self.t + (self.period if span is None else span)
         cuts, taus = forcing_cuts(self.model, self.t, b)
         integral = flow_variational(cuts, taus, self.h_max, x, Phi, self.p, self.work, self.i_tau, self.tau_prev,
-                                    None, NO_ACTIVE, 0.0)
+                                    None, NO_ACTIVE, 0.0, state_token(x.size))
         self.tau_prev = float(taus[-1])
         self.t = b
         return float(integral)
