@@ -17,8 +17,19 @@ import numpy as np
 
 from ._dop853_steps import dense_coefficients, error_norm
 from .constrained import constrained_rhs, free_stages, gap, stages
-from .dop853 import (ONE, ZERO, N_STAGES, copy_into, copy_row, eval_dense, eval_dense_row, start_step, start_step_trial,
-                     state_size, step_factor)
+from .dop853 import (
+    N_STAGES,
+    ONE,
+    ZERO,
+    copy_into,
+    copy_row,
+    eval_dense,
+    eval_dense_row,
+    start_step,
+    start_step_trial,
+    state_size,
+    step_factor,
+)
 
 EVENT_XTOL_S = 1e-13
 NSUB = 8

@@ -44,9 +44,15 @@ import math
 import numba as nb
 import numpy as np
 
-from analytic.dynamics import ChainModel, base_size, jacobian_with, kernel_work, smooth_effects
 from analytic.constrained import constrained_rhs
 from analytic.dop853 import state_token
+from analytic.dynamics import (
+    ChainModel,
+    base_size,
+    jacobian_with,
+    kernel_work,
+    smooth_effects,
+)
 
 #: relative central-difference step of the constrained field's Jacobian
 FD_STEP = 1e-6
