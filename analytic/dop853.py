@@ -1,8 +1,9 @@
 """The DOP853 core shared by every compiled integrator of the package.
 
 Dormand-Prince 8(5,3) (Hairer): the Runge-Kutta tableau (A, B, C), the error estimators
-(E3, E5), the dense-output coefficients (D, 7th order), taken at import from scipy's DOP853
-so that all integrators share one set of constants; Hairer's starting-step heuristic, the
+(E3, E5), the dense-output coefficients (D, 7th order): scipy's DOP853 constants, written
+into ``analytic._dop853_tableau`` by ``analytic.codegen_dop853`` (a test checks them against
+scipy's to the bit), so that all integrators share one set; Hairer's starting-step heuristic, the
 step-size factor, row copies and the evaluation of the dense output, compiled with numba.
 The stage sums, the error measure and the dense-output coefficients, with the coefficients
 written in, are generated from these arrays into ``analytic._dop853_steps``
@@ -23,7 +24,7 @@ import numba as nb
 import numpy as np
 from numba import types
 from numba.extending import overload
-from scipy.integrate._ivp import dop853_coefficients as _dop
+from . import _dop853_tableau as _dop
 
 N_STAGES = _dop.N_STAGES  # 12
 #: integer arguments for compiled call sites: np.int64 values, not literals, so that a callee

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from analytic._dop853_steps import dense_coefficients, error_norm, stage_sum
-from analytic.codegen_dop853 import MODULE_PATH, module_source
+from analytic.codegen_dop853 import MODULE_PATH, TABLEAU_NAMES, TABLEAU_PATH, module_source, tableau_source
 from analytic.dop853 import A, D, E3, E5, N_STAGES, state_size, state_token
 
 RNG = np.random.default_rng(7)
@@ -14,6 +14,22 @@ RNG = np.random.default_rng(7)
 
 def test_generated_module_is_up_to_date() -> None:
     assert MODULE_PATH.read_text() == module_source(), "run: python -m analytic.codegen"
+    assert TABLEAU_PATH.read_text() == tableau_source(), "run: python -m analytic.codegen"
+
+
+@pytest.mark.parametrize("name", TABLEAU_NAMES)
+def test_the_written_tableau_is_scipys_to_the_bit(name: str) -> None:
+    """analytic.dop853's constants (read from the generated literals, not from scipy) are
+    scipy's DOP853 coefficients, every float's bits and the array's shape."""
+    from scipy.integrate._ivp import dop853_coefficients as dop
+
+    import analytic.dop853 as ours
+
+    theirs = np.asarray(getattr(dop, name), dtype=float)
+    mine = getattr(ours, name)
+    assert mine.shape == theirs.shape
+    assert np.array_equal(mine.view(np.int64), theirs.view(np.int64))
+    assert ours.N_STAGES == dop.N_STAGES
 
 
 @pytest.mark.parametrize("n2", [1, 6, 7])
