@@ -10,7 +10,7 @@ import numpy as np
 from .dop853 import state_size
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def stage_sum(K, s, y, h, out, n2):
     """out[i] = y[i] + h sum_{j<s} A[s, j] K[j, i], i < n2 (an int or a ``state_token``): the argument of stage s (0 <= s <= 15;
     s = 0 is y itself, s = 12 the step's end, A[12] = B)."""
@@ -64,7 +64,7 @@ def stage_sum(K, s, y, h, out, n2):
             out[i] = y[i] + h * (-0.42889630158379194 * K[0, i] + -4.697621415361164 * K[5, i] + 7.683421196062599 * K[6, i] + 4.06898981839711 * K[7, i] + 0.3567271874552811 * K[8, i] + -0.0013990241651590145 * K[12, i] + 2.9475147891527724 * K[13, i] + -9.15095847217987 * K[14, i])
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def error_norm(K, y, ynew, h, rtol, atol, i0, i1):
     """DOP853's error measure over the components i0 <= i < i1 (i1 an int or a ``state_token``;
     Hairer's 5th/3rd-order blend):
@@ -91,7 +91,7 @@ def error_norm(K, y, ynew, h, rtol, atol, i0, i1):
     return h * e5n / np.sqrt((e5n + 0.01 * e3n) * (state_size(i1) - i0)), True
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def dense_coefficients(h, y_old, y, K, F, n2):
     """The 7 x n2 interpolation coefficients F of a step from its 16 stages (Hairer's DOP853)."""
     for i in range(state_size(n2)):

@@ -66,7 +66,7 @@ CONTEXT_FIELDS = {
 DRIVE_LAG_FIELD = 'motor_lag_s'
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def effect_forces(t, x, out, p, work, n, oX):
     """Add the joint and link terms of the effects that are on to r (work[3n^2:3n^2+n]) and,
     with a drive lag, write tau_m' into out[2n]."""
@@ -393,7 +393,7 @@ def effect_forces(t, x, out, p, work, n, oX):
         out[2 * n] = (me - x[2 * n]) / p[s0]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
     """Add the joint and link terms' derivatives to d r/d psi (Rp), d r/d psi_dot (Rw) and
     d r/d t (rt) (n x n, n x n, n), r the generalized force of analytic.dynamics."""
@@ -748,13 +748,13 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                     Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def bearing_on(p, n, oX):
     """Whether a bearing term (it reads the reaction force) is on."""
     return p[oX + 2] != 0.0
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def bearing_torques(t, x, p, acc, mr, n, oX):
     """M_Rj [N m] of the bearing terms into mr, the reaction forces F_j from the accelerations
     acc = psi_ddot (analytic.dynamics: F_j = sum_{i>=j} a_i e''_i + m_j^tail sum_{i<j} l_i

@@ -7,7 +7,7 @@ import numpy as np
 TWO_OVER_PI = 2.0 / np.pi
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def sensitivity_free_1(t, y, out, p, m, m_p, V):
     """d/dt (x, S) of the 1-link chain, no effect on, into out (see the module docstring).
 
@@ -53,7 +53,7 @@ def sensitivity_free_1(t, y, out, p, m, m_p, V):
         out[2 + 1 * m + c] = z0
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def sensitivity_free_2(t, y, out, p, m, m_p, V):
     """d/dt (x, S) of the 2-link chain, no effect on, into out (see the module docstring).
 
@@ -142,7 +142,7 @@ def sensitivity_free_2(t, y, out, p, m, m_p, V):
         out[4 + 3 * m + c] = z1
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def sensitivity_free_3(t, y, out, p, m, m_p, V):
     """d/dt (x, S) of the 3-link chain, no effect on, into out (see the module docstring).
 
@@ -286,7 +286,7 @@ def sensitivity_free_3(t, y, out, p, m, m_p, V):
         out[6 + 5 * m + c] = z2
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def sensitivity_free_4(t, y, out, p, m, m_p, V):
     """d/dt (x, S) of the 4-link chain, no effect on, into out (see the module docstring).
 
@@ -497,7 +497,7 @@ def sensitivity_free_4(t, y, out, p, m, m_p, V):
         out[8 + 7 * m + c] = z3
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False, inline="always")
 def sensitivity_free(t, y, out, p, m, m_p, V):
     """``sensitivity_free_<n>`` for n = int(p[0]) <= 4 (``dynamics.kernel_work`` None);
     other n leave out untouched."""

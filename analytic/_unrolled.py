@@ -13,7 +13,7 @@ TWO_OVER_PI = 2.0 / np.pi
 MAX_UNROLLED = 4
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def rhs_into_1(t, x, out, p, work):
     """dx/dt of the 1-link chain into out (work: scratch of analytic.dynamics.work_size(n), used with effects on)."""
     w0 = x[1]
@@ -41,7 +41,7 @@ def rhs_into_1(t, x, out, p, work):
     out[1] = z0
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def rhs_into_2(t, x, out, p, work):
     """dx/dt of the 2-link chain into out (work: scratch of analytic.dynamics.work_size(n), used with effects on)."""
     w0 = x[2]
@@ -89,7 +89,7 @@ def rhs_into_2(t, x, out, p, work):
     out[3] = z1
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def rhs_into_3(t, x, out, p, work):
     """dx/dt of the 3-link chain into out (work: scratch of analytic.dynamics.work_size(n), used with effects on)."""
     w0 = x[3]
@@ -161,7 +161,7 @@ def rhs_into_3(t, x, out, p, work):
     out[5] = z2
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def rhs_into_4(t, x, out, p, work):
     """dx/dt of the 4-link chain into out (work: scratch of analytic.dynamics.work_size(n), used with effects on)."""
     w0 = x[4]
@@ -261,7 +261,7 @@ def rhs_into_4(t, x, out, p, work):
     out[7] = z3
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def rhs_free_1(t, x, out, p):
     """dx/dt of the 1-link chain into out, no effect on (p's effects block is not read)."""
     w0 = x[1]
@@ -282,7 +282,7 @@ def rhs_free_1(t, x, out, p):
     out[1] = z0
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def rhs_free_2(t, x, out, p):
     """dx/dt of the 2-link chain into out, no effect on (p's effects block is not read)."""
     w0 = x[2]
@@ -320,7 +320,7 @@ def rhs_free_2(t, x, out, p):
     out[3] = z1
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def rhs_free_3(t, x, out, p):
     """dx/dt of the 3-link chain into out, no effect on (p's effects block is not read)."""
     w0 = x[3]
@@ -379,7 +379,7 @@ def rhs_free_3(t, x, out, p):
     out[5] = z2
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def rhs_free_4(t, x, out, p):
     """dx/dt of the 4-link chain into out, no effect on (p's effects block is not read)."""
     w0 = x[4]
@@ -463,7 +463,7 @@ def rhs_free_4(t, x, out, p):
     out[7] = z3
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def rhs_into(t, x, out, p, work):
     """dx/dt into out for any n: the unrolled kernel where there is one, else the loop form.
 
@@ -491,7 +491,7 @@ def rhs_into(t, x, out, p, work):
             rhs_into_loops(t, x, out, p, work)
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False, inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False, inline="always")
 def rhs_free(t, x, out, p):
     """dx/dt into out without effects, n <= 4 (``analytic.dynamics.kernel_work`` None):
     the free kernels' dispatch for callers compiled without reference counting (the

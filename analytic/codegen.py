@@ -79,14 +79,14 @@ def _terms(at: Callable[[str, int | str], str], j: int | str, phi: str, w: str, 
     return term_sources(_registry(), state, lambda name: at(name, j), kinds)
 
 
-_NB = '@nb.njit(cache=True, error_model="numpy", inline="always")'
+_NB = '@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")'
 #: the effect terms are compiled once, not inlined into every kernel and integrator (with the
 #: dictionary's terms, inlining them took the first compilation from ~40 s to ~210 s)
-_NB_CALL = '@nb.njit(cache=True, error_model="numpy")'
+_NB_CALL = '@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)'
 #: the free kernels allocate nothing: compiled without reference counting (each array
 #: argument of a compiled call otherwise costs an atomic increment and decrement, ~15 ns
 #: of a ~70 ns field of the triple pendulum); what they call compiles the same way
-_NB_FREE = '@nb.njit(cache=True, error_model="numpy", _nrt=False)'
+_NB_FREE = '@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)'
 
 
 def _flip(sign: str) -> str:
@@ -323,7 +323,7 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
         parts.append("\n\n" + rhs_source(n))
     for n in range(1, max_n + 1):
         parts.append("\n\n" + rhs_source(n, effects=False))
-    lines = ["\n\n@nb.njit(cache=True, error_model=\"numpy\", inline=\"always\")", "def rhs_into(t, x, out, p, work):",
+    lines = ["\n\n@nb.njit(cache=True, error_model=\"numpy\", no_cfunc_wrapper=True, inline=\"always\")", "def rhs_into(t, x, out, p, work):",
              '    """dx/dt into out for any n: the unrolled kernel where there is one, else the loop form.',
              "",
              f"    ``work`` None (a caller's promise: no effect on and n <= {max_n}) compiles the kernels without",

@@ -36,7 +36,7 @@ MODULE_PATH = Path(__file__).with_name("_dop853_steps.py")
 TABLEAU_PATH = Path(__file__).with_name("_dop853_tableau.py")
 TABLEAU_NAMES = ("A", "B", "C", "E3", "E5", "D")
 #: numba options of every generated function
-JIT = 'cache=True, error_model="numpy", _nrt=False'
+JIT = 'cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False'
 
 
 def _dot(row: np.ndarray, k: str = "K") -> str:

@@ -40,7 +40,7 @@ except ImportError:  # run as a script (python analytic/codegen.py)
 
 MODULE_PATH = Path(__file__).with_name("_sensitivity_free.py")
 #: numba options of every generated function
-JIT = 'cache=True, error_model="numpy", _nrt=False'
+JIT = 'cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False'
 
 
 def _offsets(n: int) -> dict[str, int]:

@@ -33,7 +33,7 @@ from .dop853 import N_STAGES
 from .kernel_select import rhs_free_sized, rhs_sized
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def gap(G, k, n, y, J):
     """(g, g_dot, Jdot psi_dot) of contact k at state y; J (n,) filled with dg/dpsi."""
     nx = G[k, 2 * n]
@@ -55,7 +55,7 @@ def gap(G, k, n, y, J):
     return g, gd, jd
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def chol(A, n):
     """In-place Cholesky factor L (lower triangle) of the SPD matrix A (n x n)."""
     for j in range(n):
@@ -71,7 +71,7 @@ def chol(A, n):
             A[i, j] = s / d
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def chol_solve(L, n, b):
     """Solve L L^T x = b in place."""
     for i in range(n):
@@ -86,7 +86,7 @@ def chol_solve(L, n, b):
         b[i] = s / L[i, i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def constrained_rhs(t, y, out, p, work, G, act, beta, lam, n2=None):
     """Constrained right-hand side (1)-(2); lam[:len(act)] receives lambda_S. n2, where given,
     the state's ``dop853.state_token``: the free field then compiles its n's kernel only
@@ -97,7 +97,7 @@ def constrained_rhs(t, y, out, p, work, G, act, beta, lam, n2=None):
             add_reactions(y, out, p, G, act, beta, lam)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def add_reactions(y, out, p, G, act, beta, lam):
     """Add M^-1 J_S^T lambda_S to the free accelerations out[n:] (eqs. 1-2); lam[:m] = lambda_S.
 
@@ -143,7 +143,7 @@ def add_reactions(y, out, p, G, act, beta, lam):
         out[n + i] += s
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def free_stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, n2):
     """``stages`` over the free field without effects (``rhs_free``, the kernel of n = n2 / 2
     only where n2 is a ``dop853.state_token``: ``kernel_select``): no array allocated,
@@ -154,7 +154,7 @@ def free_stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, n2):
         rhs_free_sized(n2, t + C[s] * h, arg, Kst[s], p)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, work, G, act, beta, lam, n2):
     """Stages s0 <= s < s1 of the DOP853 step from (t, y) over the field with the active set,
 

@@ -32,6 +32,9 @@ N_STAGES = _dop.N_STAGES  # 12
 #: literal argument: event_segment, the stage loops and the error measure were compiled two
 #: and three times each on a first run)
 ZERO, ONE = np.int64(0), np.int64(1)
+#: every compiled function of the package is declared with ``no_cfunc_wrapper=True``: numba
+#: otherwise builds a C-callable wrapper for each (none is taken as a cfunc; a compiled
+#: caller calls the function itself), ~0.4 s and its LLVM time on a first run of fig3_periodic
 A = np.ascontiguousarray(_dop.A, dtype=float)
 B = np.ascontiguousarray(_dop.B, dtype=float)
 C = np.ascontiguousarray(_dop.C, dtype=float)
@@ -63,7 +66,7 @@ def _state_size(n2):
 
 #: the loop's small helpers allocate nothing and are compiled without reference counting
 #: (an array argument of a compiled call otherwise costs two atomic operations)
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def copy_into(dst, src):
     """dst[:] = src for equal-length 1-D arrays, as a plain loop (a slice assignment compiles
     numba's shape-mismatch message code: seconds of first-run compilation)."""
@@ -71,14 +74,14 @@ def copy_into(dst, src):
         dst[i] = src[i]
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def copy_row(M, dst, src, n2):
     """M[dst, :n2] = M[src, :n2] (rows of a 2-D array, no view made)."""
     for i in range(state_size(n2)):
         M[dst, i] = M[src, i]
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def _dense_value(F, y_old, x, i):
     """Component i of y(t_old + x h) from the coefficients F of a step."""
     v = 0.0
@@ -91,21 +94,21 @@ def _dense_value(F, y_old, x, i):
     return v + y_old[i]
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def eval_dense(F, y_old, x, out, n2):
     """out[:n2] = y(t_old + x h) from the coefficients F of a step (0 <= x <= 1)."""
     for i in range(state_size(n2)):
         out[i] = _dense_value(F, y_old, x, i)
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def eval_dense_row(F, y_old, x, out, row, n2):
     """out[row, :n2] = y(t_old + x h): a sample written into its row of the output."""
     for i in range(state_size(n2)):
         out[row, i] = _dense_value(F, y_old, x, i)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def start_step_trial(y, f0, rtol, atol):
     """First half of Hairer's starting-step heuristic: a trial step h_ from |y| and |f(y)|
     (weighted RMS norms d0, d1); returns (h_, d1). Evaluate f at y + h_ f0, then call start_step."""
@@ -122,7 +125,7 @@ def start_step_trial(y, f0, rtol, atol):
     return h_, d1
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def start_step(y, f0, f1, h_, d1, rtol, atol):
     """Second half: h = min(100 h_, (0.01 / max(d1, d2))^(1/8)), d2 ~ |f'| from f1 = f(y + h_ f0)."""
     n2 = y.size
@@ -138,7 +141,7 @@ def start_step(y, f0, f1, h_, d1, rtol, atol):
     return min(100.0 * h_, h1)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def step_factor(err):
     """The next step size over this one: 0.9 err^(-1/8), clipped to [0.2, 10]."""
     if err == 0.0:

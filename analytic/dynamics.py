@@ -80,7 +80,7 @@ def packed_size(n: int) -> int:
 _N_FLAGS, _N_INDEX, _N_SCALAR = len(FLAG_EFFECTS), len(INDEX_FIELDS), len(SCALAR_FIELDS)
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def loads_offset(n):
     """packed_size(n) in the kernels: the offset of the loads' block of p."""
     return 1 + n * n + 4 * n + 4 + 1 + _N_FLAGS + _N_INDEX * n + _N_SCALAR + 1
@@ -104,7 +104,7 @@ def kernel_work(p: Array) -> Array | None:
 
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always", fastmath={"contract", "arcp"})
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always", fastmath={"contract", "arcp"})
 def _generalised_force(t, x, p, work):
     """Fill work with M(psi) | C | S | r | slope | cos psi | sin psi, where M psi_ddot = r.
 
@@ -170,7 +170,7 @@ def _generalised_force(t, x, p, work):
         work[wr] += p[oF + 1] * np.sin(p[oF + 2] * t + p[oF + 3])
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def _cholesky_inplace(A, o, n):
     """Overwrite the lower triangle of the SPD n x n matrix stored row-major at A[o:] by L,
     keeping 1 / L_jj on the diagonal (the solves then multiply instead of divide)."""
@@ -187,7 +187,7 @@ def _cholesky_inplace(A, o, n):
             A[o + i * n + j] = s * d
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def _chol_solve_inplace(A, o, n, b, ob):
     """Solve L L^T y = b in place (b[ob:ob+n] overwritten), L from _cholesky_inplace."""
     for i in range(n):
@@ -202,7 +202,7 @@ def _chol_solve_inplace(A, o, n, b, ob):
         b[ob + i] = s * A[o + i * n + i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def rhs_into_loops(t, x, out, p, work):
     """dx/dt into ``out`` without allocation (p: ChainModel.packed(), work: work_size(n)).
 
@@ -231,7 +231,7 @@ def rhs_into_loops(t, x, out, p, work):
         out[n + i] = work[wr + i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _bearing_step(t, x, p, work, n, oX):
     """Solve for psi_ddot with the bearing terms (they read the reaction forces, which read
     psi_ddot): one fixed-point step, accelerations without them, then with them.
@@ -264,13 +264,13 @@ def chain_rhs(t: float, x: Array, p: Array) -> Array:
     return out
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def chain_jacobian(t, x, p):
     """(d f/d x [2n x 2n], d f/d t [2n]) of ``chain_rhs`` (see the module docstring)."""
     return jacobian_with(t, x, p, np.empty(0))
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def jacobian_with(t, x, p, fx):
     """``chain_jacobian`` with the effects' terms compiled only where ``fx`` is not None (None:
     the caller's promise that no effect is on, as ``kernel_work`` gives it)."""
@@ -282,7 +282,7 @@ def jacobian_with(t, x, p, fx):
     return Jf, dt
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def jacobian_into(t, x, p, fx, work, Rp, Rw, vec, Jf, dt, acc):
     """``jacobian_with`` without allocation: writes Jf = d f / d x (2n x 2n; its upper-left
     block is left as the caller set it, zero), dt = d f / d t (2n) and acc = psi_ddot (n);
@@ -310,7 +310,7 @@ def jacobian_into(t, x, p, fx, work, Rp, Rw, vec, Jf, dt, acc):
         dt[n + i] = col[i]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def force_jacobian(t, x, p, fx, work, Rp, Rw, vec, acc):
     """The generalised force's derivatives at fixed alpha = psi_ddot: Rp = d r / d psi -
     (d M / d psi) alpha and Rw = d r / d psi_dot (n x n), vec[:n] = d r / d t; acc = alpha.
@@ -366,7 +366,7 @@ def force_jacobian(t, x, p, fx, work, Rp, Rw, vec, acc):
 _LAG_SCALAR = [f[0] for f in SCALAR_FIELDS].index(DRIVE_LAG_FIELD) if DRIVE_LAG_FIELD else -1
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def smooth_effects(p):
     """Whether ``chain_jacobian`` is exact for p: no effect on, or only joint and link terms
     (a bearing term reads the accelerations and a drive lag adds a state: differenced), and

@@ -39,14 +39,14 @@ NSUB = 8
 GAP, REACTION = np.bool_(True), np.bool_(False)
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def _dense(t_old, h, y_old, y, Kst, F, ytmp, C, p, work, G, act, beta, lam, n2):
     """The extra stages 13..15 and the 7 x n interpolation coefficients F of the last step."""
     stages(N_STAGES + ONE, ONE * 16, t_old, y_old, h, Kst, ytmp, ytmp, C, p, work, G, act, beta, lam, n2)
     dense_coefficients(h, y_old, y, Kst, F, n2)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta, lam, J, n2):
     """g of contact idx (is_gap) or lambda of active slot idx at theta th of the step."""
     n = int(p[0])
@@ -58,7 +58,7 @@ def _event_value(is_gap, idx, t, h, th, F, y_old, ys, out, p, work, G, act, beta
     return lam[idx]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _illinois(is_gap, idx, t, h, th_a, f_a, th_b, f_b, F, y_old, ys, out, p, work, G, act, beta, lam, J, xtol, n2):
     """Root of the event function in [th_a, th_b] (f_a > 0 >= f_b): the Illinois method."""
     side = 0
@@ -82,7 +82,7 @@ def _illinois(is_gap, idx, t, h, th_a, f_a, th_b, f_b, F, y_old, ys, out, p, wor
     return th_b  # the first point on the far side: the event has happened
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _first_crossing(is_gap, idx, f_start, f_end, armed, arm_tol, best_th, t, h, F, y_old, ys, out, p, work, G, act,
                     beta, lam, J, xtol, n2):
     """The first crossing (> 0 to <= 0) of an event function over the step's NSUB sub-intervals,
@@ -122,7 +122,7 @@ def _first_crossing(is_gap, idx, f_start, f_end, armed, arm_tol, best_th, t, h, 
     return 2.0, arm, False, n_ev
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, p, work,
                   G, watch, armed, act, beta, arm_tol, pen_tol, xtol, n2):
     """DOP853 from t0 to t1 or to the first event.

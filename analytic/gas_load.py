@@ -89,7 +89,7 @@ def block_size(n: int, table_size: int = 0) -> int:
     return 1 + n + N_SCALARS + 2 * table_size
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def _smooth(z):
     if z <= 0.0:
         return 0.0
@@ -98,7 +98,7 @@ def _smooth(z):
     return z * z * (3.0 - 2.0 * z)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def cylinder_pressure(theta, V, p, o):
     """p [Pa] at cycle phase theta [rad] (reduced mod 4 pi here) and volume V [m^3]; p[o:] the
     block (``packed``) of n links, o pointing at its first scalar (after the lengths)."""
@@ -130,7 +130,7 @@ def cylinder_pressure(theta, V, p, o):
     return popen + u * (pc - popen)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def generalised_forces(x, p, o, n, out, k):
     """Write the gas load's Q_i [N m] (module docstring) on the absolute angles into
     out[k:k+n]; p[o:] the block (``packed``), x = (psi, psi_dot)."""

@@ -34,7 +34,7 @@ class IntegrationError(RuntimeError):
         self.partial = partial
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, no_cfunc_wrapper=True)
 def _segments(cuts, taus, y0, rtol, atol, t_eval, out, max_steps, C, p, work, i_tau, n2):
     """All smooth segments [cuts_k, cuts_k+1] with link-1 torque taus_k, in one compiled call.
 

@@ -55,7 +55,7 @@ def _rhs_free_sized(n2, t, x, out, p):
     return lambda n2, t, x, out, p: kernel(t, x, out, p)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _rhs_with_work(t, x, out, p, work):
     """``rhs_into`` with a work array, called (not IR-inlined) from ``rhs_sized``: numba's
     inlining of the inline="always" ``rhs_into`` into an inlined overload leaves a variable

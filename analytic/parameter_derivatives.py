@@ -18,7 +18,7 @@ import numpy as np
 TWO_OVER_PI = 2.0 / np.pi
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def parameter_forces(t, x, p, acc, work, Q):
     """Q[:, e] = d r / d p_e - (d M / d p_e) alpha for the base entries e of p (see the module
     docstring); entries that never enter (n, the lower triangle of K) are left as they are

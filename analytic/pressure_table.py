@@ -23,7 +23,7 @@ import numpy as np
 FOUR_PI = 4.0 * math.pi
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def table_pressure(theta, p, o, k):
     """p [Pa] at cycle phase theta [rad] from the table block p[o:o+2k] (module docstring):
     the k phases (increasing, in [0, 4 pi)), then the k pressures."""

@@ -65,7 +65,7 @@ DIRECTION_STEP = 1e-6
 SENSITIVITY_RTOL_FACTOR = 1e3
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def sensitivity_field(t, y, out, p, fx, V, m_p, rows, buf):
     """out = d/dt (x, S) for y = (x, S row-major), S of shape (2n, m), m = (y.size - 2n) / 2n.
 
@@ -115,14 +115,14 @@ def sensitivity_field(t, y, out, p, fx, V, m_p, rows, buf):
                 dS[n + i, c] += (fp[n + i] - fm[n + i]) / (2.0 * DIRECTION_STEP)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _along(p, V, c, step, out):
     """out = p + step V[:, c]."""
     for e in range(p.size):
         out[e] = p[e] + step * V[e, c]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _chol_solve_columns(L, n, B, m):
     """Solve L L^T X = B for the n x m block B in place (L from ``dynamics._cholesky_inplace``
     at L[0:], row-major n x n, 1 / L_jj on its diagonal), all columns in each sweep."""
@@ -144,7 +144,7 @@ def _chol_solve_columns(L, n, B, m):
             B[i, c] *= d
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf):
     """Stages s0 <= s < s1 of a DOP853 step of the augmented system (stage 12 into ynew)."""
     for s in range(s0, s1):
@@ -156,7 +156,7 @@ def _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf):
             sensitivity_field(t + C[s] * h, ytmp, Kst[s], p, fx, V, m_p, rows, buf)
 
 
-@nb.njit(cache=True, error_model="numpy", _nrt=False)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False)
 def _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p, n2):
     """``_stages`` with the generated free field (``_sensitivity_free``, no effect on, n <=
     MAX_UNROLLED; n2: the state x's ``dop853.state_token``, ``kernel_select``), without
@@ -172,7 +172,7 @@ def _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p, n2):
             sensitivity_free_sized(n2, t + C[s] * h, ytmp, Kst[s], p, m, m_p, V)
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def _field(t, y, out, p, fx, V, m_p, rows, buf, n2):
     """The variational field: the generated free one where fx is None (numba prunes by its
     type), else ``sensitivity_field``."""
@@ -183,7 +183,7 @@ def _field(t, y, out, p, fx, V, m_p, rows, buf, n2):
         sensitivity_field(t, y, out, p, fx, V, m_p, rows, buf)
 
 
-@nb.njit(cache=True, error_model="numpy", inline="always")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def _advance(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf, n2):
     """Stages s0 <= s < s1 by ``_stages_free`` where fx is None, else ``_stages``."""
     if fx is None:
@@ -192,7 +192,7 @@ def _advance(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf, n2):
         _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, m_p, rows, buf, n2):
     """Advance y in place from t0 to t1, writing the samples t_eval in (t0, t1] (and t0 if
     i_out is at it); error measured on the state x = y[:2n]. Returns (h_next, i_out, n_fev,
@@ -261,7 +261,7 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
     return h, i_out, nfev, 0
 
 
-@nb.njit(cache=True, error_model="numpy", nogil=True)
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, nogil=True)
 def _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, max_steps, p, fx, V, m_p, i_tau,
               rows, buf, n2):
     """All smooth pieces [cuts_k, cuts_k+1] (drive taus_k, d taus_k / d z = dtaus[k]), with the

@@ -63,7 +63,7 @@ CHUNK_STEPS = 64
 NO_ACTIVE = np.zeros(0, dtype=np.int64)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _differenced_jacobian(t, x, p, work, G, act, beta, J, ft, token):
     """J, ft <- d f_c / d x, d f_c / d t of the (constrained) field by central differences."""
     n2 = x.size
@@ -88,7 +88,7 @@ def _differenced_jacobian(t, x, p, work, G, act, beta, J, ft, token):
                 ft[i] = (fp[i] - fm[i]) / (2.0 * hj)
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _aug_deriv(t, x, Phi, p, work, dx, dPhi, n2, d, G, act, beta, token):
     """dx = f(t, x) (constrained by the active set act); dPhi = A Phi with
     A = [[J, f_t], [0, 0]]; returns tr J."""
@@ -117,7 +117,7 @@ def _aug_deriv(t, x, Phi, p, work, dx, dPhi, n2, d, G, act, beta, token):
     return tr
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _rk4_stage(x, Phi, kx, kP, c, xt, Pt):
     """xt = x + c kx, Pt = Phi + c kP (an RK4 stage point)."""
     for i in range(x.size):
@@ -128,7 +128,7 @@ def _rk4_stage(x, Phi, kx, kP, c, xt, Pt):
             Pt[i, k] = Phi[i, k] + c * kP[i, k]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _rk4_segment(a, b, nsteps, x, Phi, p, work, G, act, beta, token):
     """Advance (x, Phi) from a to b in nsteps RK4 steps in place; return integral of tr J."""
     n2 = x.size
@@ -157,7 +157,7 @@ def _rk4_segment(a, b, nsteps, x, Phi, p, work, G, act, beta, token):
     return integral
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def _switch_saltation(t, x, Phi, p, work, i_tau, tau_old, tau_new, G, act, beta, token):
     """Phi[:2n] += (f+ - f-) Phi[2n] at a forcing switch (f- with tau_old, f+ with tau_new)."""
     n2 = x.size
@@ -175,7 +175,7 @@ def _switch_saltation(t, x, Phi, p, work, i_tau, tau_old, tau_new, G, act, beta,
                 Phi[i, k] += (fp[i] - fm[i]) * Phi[n2, k]
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def flow_variational(cuts, taus, h_max, x, Phi, p, work, i_tau, tau_prev, G, act, beta, token):
     """Integrate (x, Phi) over the smooth segments [cuts_k, cuts_k+1] with link-1 torque
     taus_k and the active contact set act, applying the switch saltation between segments

@@ -107,7 +107,7 @@ def damping_ratio(e: float) -> float:
     return float(brentq(lambda z: restitution_of_damping(z) - e, 0.0, ZETA_MAX, xtol=1e-13))
 
 
-@nb.njit(cache=True, error_model="numpy")
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def penalty_force(y: Array, G: Array, K: Array, zeta: Array, k: Array, J: Array, M: Array, x: Array,
                   Q: Array) -> int:
     """The penalty contact forces (module docstring) on the tree's relative coordinates.
