@@ -48,7 +48,8 @@ import numpy as np
 
 from ._unrolled import rhs_into
 from .chain import Array
-from ._dop853_steps import dense_coefficients, error_norm, stage_sum
+from ._dop853_steps import error_norm
+from .dop853_wide import dense_coefficients_wide, error_norm_wide, stage_sum_wide
 from .dop853 import ONE, ZERO, C, N_STAGES, state_token, copy_into, copy_row, eval_dense_row, start_step, start_step_trial, step_factor
 from .dynamics import (ChainModel, base_size, force_jacobian, kernel_work, smooth_effects,
                        work_size)
@@ -149,10 +150,10 @@ def _stages(s0, s1, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf):
     """Stages s0 <= s < s1 of a DOP853 step of the augmented system (stage 12 into ynew)."""
     for s in range(s0, s1):
         if s == N_STAGES:
-            stage_sum(Kst, s, y, h, ynew, y.size)
+            stage_sum_wide(Kst, s, y, h, ynew, y.size)
             sensitivity_field(t + h, ynew, Kst[s], p, fx, V, m_p, rows, buf)
         else:
-            stage_sum(Kst, s, y, h, ytmp, y.size)
+            stage_sum_wide(Kst, s, y, h, ytmp, y.size)
             sensitivity_field(t + C[s] * h, ytmp, Kst[s], p, fx, V, m_p, rows, buf)
 
 
@@ -165,10 +166,10 @@ def _stages_free(s0, s1, t, y, h, Kst, ynew, ytmp, p, V, m_p, n2):
     m = (y.size - ns) // ns
     for s in range(s0, s1):
         if s == N_STAGES:
-            stage_sum(Kst, s, y, h, ynew, y.size)
+            stage_sum_wide(Kst, s, y, h, ynew, y.size)
             sensitivity_free_sized(n2, t + h, ynew, Kst[s], p, m, m_p, V)
         else:
-            stage_sum(Kst, s, y, h, ytmp, y.size)
+            stage_sum_wide(Kst, s, y, h, ytmp, y.size)
             sensitivity_free_sized(n2, t + C[s] * h, ytmp, Kst[s], p, m, m_p, V)
 
 
@@ -233,9 +234,9 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
         while True:
             _advance(ONE, N_STAGES + ONE, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf, n2)
             nfev += N_STAGES
-            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, ZERO, ns)
+            err, finite = error_norm(Kst, y, ynew, h, rtol, atol, ZERO, n2)  # the free loop's, n2 its token
             if N > ns:  # the sensitivities at SENSITIVITY_RTOL_FACTOR x rtol, the state's atol
-                err_s, finite_s = error_norm(Kst, y, ynew, h, SENSITIVITY_RTOL_FACTOR * rtol, atol, ns, N)
+                err_s, finite_s = error_norm_wide(Kst, y, ynew, h, SENSITIVITY_RTOL_FACTOR * rtol, atol, ns, N)
                 err = max(err, err_s)
                 finite = finite and finite_s
             fac = step_factor(err)
@@ -249,7 +250,7 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
         if i_out < n_eval and t_eval[i_out] <= t_new:
             _advance(N_STAGES + ONE, ONE * 16, t, y, h, Kst, ytmp, ytmp, p, fx, V, m_p, rows, buf, n2)
             nfev += 3
-            dense_coefficients(h, y, ynew, Kst, F, N)
+            dense_coefficients_wide(h, y, ynew, Kst, F, N)
             while i_out < n_eval and t_eval[i_out] <= t_new:
                 eval_dense_row(F, y, (t_eval[i_out] - t) / h, out, i_out, N)
                 i_out += 1
