@@ -149,3 +149,18 @@ def step_factor(err):
     if not np.isfinite(err):
         return MIN_FACTOR
     return min(MAX_FACTOR, max(MIN_FACTOR, SAFETY * err ** (-1.0 / 8.0)))
+
+
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False, inline="always")
+def error_measure(e5n, e3n, finite, h, count):
+    """Hairer's 5th/3rd-order blend of DOP853's weighted error sums over count components,
+
+        err = h E5^2 / sqrt((E5^2 + 0.01 E3^2) count),  E5^2 = e5n, E3^2 = e3n (dimensionless),
+
+    as (err, finite): err < 1 accepts the step; err = inf where the new state is not finite.
+    The end of both error measures (``_dop853_steps.error_norm``, ``dop853_wide.error_norm_wide``)."""
+    if not finite:
+        return np.inf, False
+    if e5n == 0.0 and e3n == 0.0:
+        return 0.0, True
+    return h * e5n / np.sqrt((e5n + 0.01 * e3n) * count), True

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from .dop853 import A, D, E3, E5, N_STAGES
+from .dop853 import E3, E5, N_STAGES, A, D, error_measure
 
 
 def _compressed_rows(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -93,11 +93,7 @@ def error_norm_wide(K, y, ynew, h, rtol, atol, i0, i1):
         e3n += (e3 / sc) ** 2
         if not np.isfinite(ynew[i]):
             finite = False
-    if not finite:
-        return np.inf, False
-    if e5n == 0.0 and e3n == 0.0:
-        return 0.0, True
-    return h * e5n / np.sqrt((e5n + 0.01 * e3n) * (i1 - i0)), True
+    return error_measure(e5n, e3n, finite, h, i1 - i0)
 
 
 @nb.njit(**_JIT)

@@ -56,8 +56,16 @@ from dataclasses import dataclass, field
 import numba as nb
 import numpy as np
 
-from ._effect_terms import (DRIVE_LAG_FIELD, FLAG_EFFECTS, INDEX_FIELDS, SCALAR_FIELDS, bearing_on, bearing_torques,
-                            effect_forces, effect_jacobian)
+from ._effect_terms import (
+    DRIVE_LAG_FIELD,
+    FLAG_EFFECTS,
+    INDEX_FIELDS,
+    SCALAR_FIELDS,
+    bearing_on,
+    bearing_torques,
+    effect_forces,
+    effect_jacobian,
+)
 from .chain import Array, LumpedChain
 from .effects_block import Effects
 from .forcing import Forcing, NoForcing
@@ -253,10 +261,21 @@ def _bearing_step(t, x, p, work, n, oX):
         work[wr + i] = r0[i]
 
 
+def field_kernel(p: Array, work: Array | None):
+    """The compiled field f(t, x, out, p, work) to call from Python for the packed model p:
+    the free kernel of n = p[0] alone where ``work`` is None (``kernel_work``: no effect, no
+    load, n <= MAX_UNROLLED; a first call then compiles that kernel only, not ``rhs_into``'s
+    dispatch over every n), else ``rhs_into``."""
+    from . import _unrolled  # generated module; imports this one
+
+    if work is None:
+        kernel = getattr(_unrolled, f"rhs_free_{int(p[0])}")
+        return lambda t, x, out, p, work: kernel(t, x, out, p)
+    return _unrolled.rhs_into
+
+
 def chain_rhs(t: float, x: Array, p: Array) -> Array:
     """dx/dt for x = (psi, psi_dot) [rad, rad/s], by the compiled kernel for this n."""
-    from .kernel_select import field_kernel  # imports the generated module, which imports this one
-
     x = np.ascontiguousarray(x, dtype=float)
     out = np.empty(x.size)
     work = kernel_work(p)

@@ -30,12 +30,11 @@ from . import dop853
 from .chain import Array
 from .constrained import constrained_rhs, gap, mass_matrix_p
 from .dop853 import ZERO
-from .dynamics import ChainModel, base_size, kernel_work
+from .dynamics import ChainModel, base_size, field_kernel, kernel_work
 from .event_location import EVENT_XTOL_S, event_segment
 from .event_log import Event, EventLog, EventRecord
 from .impact_law import _kinetic, impact_map, solve_lcp
 from .integrate import IntegrationError, Trajectory
-from .kernel_select import field_kernel
 from .limiters import Contact, LimiterError, pack
 
 

@@ -29,18 +29,6 @@ def token_links(n2) -> int:
     return 0
 
 
-def field_kernel(p, work):
-    """The compiled field f(t, x, out, p, work) to call from Python for the packed model p:
-    the free kernel of n = p[0] alone where ``work`` is None and n <= MAX_UNROLLED (a first
-    call then compiles that kernel only, not ``rhs_into``'s dispatch over every n), else
-    ``rhs_into``."""
-    n = int(p[0])
-    if work is None and 1 <= n <= MAX_UNROLLED:
-        kernel = getattr(_unrolled, f"rhs_free_{n}")
-        return lambda t, x, out, p, work: kernel(t, x, out, p)
-    return rhs_into
-
-
 def rhs_free_sized(n2, t, x, out, p):
     """``rhs_free(t, x, out, p)``, the kernel chosen from the token n2 (module docstring)."""
     rhs_free(t, x, out, p)

@@ -6,7 +6,11 @@ import numpy as np
 import pytest
 
 from analytic._dop853_steps import dense_coefficients, error_norm, stage_sum
-from analytic.dop853_wide import dense_coefficients_wide, error_norm_wide, stage_sum_wide
+from analytic.dop853_wide import (
+    dense_coefficients_wide,
+    error_norm_wide,
+    stage_sum_wide,
+)
 
 RNG = np.random.default_rng(11)
 
