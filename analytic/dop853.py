@@ -3,8 +3,9 @@
 Dormand-Prince 8(5,3) (Hairer): the Runge-Kutta tableau (A, B, C), the error estimators
 (E3, E5), the dense-output coefficients (D, 7th order): scipy's DOP853 constants, written
 into ``analytic._dop853_tableau`` by ``analytic.codegen_dop853`` (a test checks them against
-scipy's to the bit), so that all integrators share one set; Hairer's starting-step heuristic, the
-step-size factor, row copies and the evaluation of the dense output, compiled with numba.
+scipy's to the bit), so that all integrators share one set; Hairer's starting-step
+heuristic, the step-size factor, row copies and the evaluation of the dense output,
+compiled with numba.
 The stage sums, the error measure and the dense-output coefficients, with the coefficients
 written in, are generated from these arrays into ``analytic._dop853_steps``
 (``analytic.codegen_dop853``).

@@ -111,7 +111,8 @@ def _first_crossing(is_gap, idx, f_start, f_end, armed, arm_tol, best_th, t, h, 
             r = 2.0
             if th_prev < best_th:
                 if not is_gap and s == 1:
-                    f_prev = _event_value(REACTION, idx, t, h, 0.0, F, y_old, ys, out, p, work, G, act, beta, lam, J, n2)
+                    f_prev = _event_value(REACTION, idx, t, h, 0.0, F, y_old, ys, out, p, work, G, act, beta, lam,
+                                          J, n2)
                     if f_prev <= 0.0:
                         f_prev = 1e-300
                 r = _illinois(is_gap, idx, t, h, th_prev, f_prev, th, f, F, y_old, ys, out, p, work, G, act, beta,
@@ -246,8 +247,8 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
                 for q in range(m_act):
                     if lam_end[q] >= 0.0:
                         continue
-                    r, _, _, n_ev = _first_crossing(REACTION, q, 1.0, 0.0, np.bool_(True), arm_tol, best_th, t, h, F, y, ys, tmp, p,
-                                                    work, G, act, beta, lam, J, xtol, n2)
+                    r, _, _, n_ev = _first_crossing(REACTION, q, 1.0, 0.0, np.bool_(True), arm_tol, best_th, t, h, F,
+                                                    y, ys, tmp, p, work, G, act, beta, lam, J, xtol, n2)
                     nfev += n_ev
                     if r < best_th:
                         best_th, best_idx, best_kind = r, q, 2

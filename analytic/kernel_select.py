@@ -52,8 +52,8 @@ def _rhs_with_work(t, x, out, p, work):
 
 
 def rhs_sized(n2, t, x, out, p, work):
-    """``rhs_into(t, x, out, p, work)``; with ``work`` None (no effect on, n <= MAX_UNROLLED)
-    and a state token n2, the free kernel of n = n2 / 2 only (module docstring)."""
+    """``rhs_into(t, x, out, p, work)``; with ``work`` None (no effect or load on, n <= MAX_UNROLLED)
+    and a state token n2, ``rhs_free_sized``: the free kernel of n = n2 / 2 only."""
     rhs_into(t, x, out, p, work)
 
 
@@ -61,11 +61,7 @@ def rhs_sized(n2, t, x, out, p, work):
 def _rhs_sized(n2, t, x, out, p, work):
     if not isinstance(work, types.NoneType):
         return lambda n2, t, x, out, p, work: _rhs_with_work(t, x, out, p, work)
-    n = token_links(n2)
-    if not n:  # the run-time dispatch over n (rhs_into's branch for work None)
-        return lambda n2, t, x, out, p, work: rhs_free(t, x, out, p)
-    kernel = getattr(_unrolled, f"rhs_free_{n}")
-    return lambda n2, t, x, out, p, work: kernel(t, x, out, p)
+    return lambda n2, t, x, out, p, work: rhs_free_sized(n2, t, x, out, p)
 
 
 def sensitivity_free_sized(n2, t, y, out, p, m, m_p, V):
