@@ -3,8 +3,20 @@
 from __future__ import annotations
 
 
+def one_line(text: str) -> str:
+    """``text`` with line breaks and other control characters escaped, so that a message stays one line.
+
+    A value quoted into a message (a YAML key, a CSV cell) may itself hold a newline;
+    it is shown escaped (``\\n``) rather than breaking the CLI's one-line report.
+    """
+    return "".join(ch if ch.isprintable() or ch == " " else repr(ch)[1:-1] for ch in text)
+
+
 class MbsPendulumError(Exception):
     """Base class: the CLI prints these as one line, never as a traceback."""
+
+    def __init__(self, message: str = "", *args: object) -> None:
+        super().__init__(one_line(str(message)), *args)
 
 
 class ConfigError(MbsPendulumError, ValueError):

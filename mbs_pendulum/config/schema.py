@@ -57,7 +57,7 @@ class LumpedSpec(_Strict):
         for k in v:
             ks = str(k).replace(",", "")
             if not (len(ks) == 2 and ks.isdigit() and ks[0] < ks[1]):
-                raise ValueError(f"key '{k}' must name a pair i<j like '12'")
+                raise ValueError(f"key {str(k)!r} must name a pair i<j like '12'")
         return v
 
 

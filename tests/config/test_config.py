@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from mbs_pendulum.config import PRESETS, build_config, load_config, load_yaml
-from mbs_pendulum.errors import ConfigError
+from mbs_pendulum.errors import ConfigError, DataError
 from tests.conftest import c1_lumped
 
 
@@ -146,6 +146,7 @@ VALUES = st.one_of(
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(mutations=st.lists(st.tuples(st.sampled_from(PATHS), VALUES, st.booleans()), min_size=1, max_size=3))
+@example(mutations=[("chain.lumped.N", {"\n": 0}, False)])  # a key holding a newline (CI, 2026-12-22)
 def test_fuzzed_configs_fail_cleanly(mutations) -> None:
     doc = copy.deepcopy(c1_doc())
     for path, value, delete in mutations:
@@ -174,6 +175,16 @@ def test_fuzzed_configs_fail_cleanly(mutations) -> None:
         assert "\n" not in str(exc)
     else:
         assert np.all(np.isfinite(cfg.x0)) and cfg.t_eval.size >= 2
+
+
+def test_quoted_values_with_line_breaks_stay_on_one_line() -> None:
+    doc = c1_doc()
+    doc["chain"]["lumped"]["N"] = {"1\r\n2": 0.0}
+    with pytest.raises(ConfigError) as info:
+        build_config(doc, source="f.yaml")
+    assert str(info.value).startswith("f.yaml: chain.lumped.N: key '1\\r\\n2'")
+    err = DataError("run.csv", "unknown column", line=1, column="th\n1")
+    assert str(err) == "run.csv, line 1, column 'th\\n1': unknown column"
 
 
 def test_yaml_roundtrip_of_preset_doc(tmp_path: Path) -> None:
