@@ -166,6 +166,7 @@ def test_whirling_pendulum_steps_follow_the_rotation():
     assert np.abs(x - end(x0)).max() < 1e-8
 
 
+@pytest.mark.slow  # ~60 s, most of it compiling the effects' variational field
 def test_spectrum_with_optional_effects(c1, c1_state):
     """Optional effects go through the differenced Jacobian: a vanishing air drag reproduces
     the closed-form-Jacobian spectrum; with a real one (kd3 = 2e-3 N m s^2) the sum rule

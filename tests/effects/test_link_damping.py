@@ -68,6 +68,7 @@ def test_equation_error_regressor_recovers_the_coefficient() -> None:
     assert with_term < 0.95 * base["rms_nm"][1], (with_term, base["rms_nm"][1])
 
 
+@pytest.mark.slow  # ~50 s; the default run keeps asymmetric friction's close-loop test
 def test_close_loop_names_it_on_virtual_rig_data(tmp_path: Path) -> None:
     """Undeclared link damping on link 3 of a virtual rig (ca_3 = 3e-3 N m s/rad; the fit
     starts several per cent off): close-loop names it, reaches the noise floor and gives ca_3

@@ -48,7 +48,9 @@ CASES = {
 OFFSET = {"sensor_offset": {"offset_rad": [0.0, 0.03, 0.0]}}
 
 
-@pytest.mark.parametrize("case", list(CASES))
+#: the default run keeps forcing_asymmetry (and the sensor offset below); the other two are slow (~2 min)
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c in ("air_drag", "motor_lag") else c
+                                  for c in CASES])
 def test_undeclared_effect_is_found(case: str, tmp_path: Path) -> None:
     effects, dq, expected = CASES[case]
     res = run(rig(tmp_path, effects, dq))

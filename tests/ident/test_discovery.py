@@ -47,6 +47,7 @@ def _rig_folder(tmp, **design):
     return write_virtual_rig(load_config("c1"), tmp, d)
 
 
+@pytest.mark.slow  # ~45 s; the default run keeps test_clean_data_propose_nothing as the false-positive guard
 def test_discovery_never_claims_a_term_that_misses_the_floor(tmp_path) -> None:
     """An effect in neither the library nor the dictionary (a 1.7 Hz disturbance torque the
     record does not show): with discovery on, close-loop either removes the residual or says
