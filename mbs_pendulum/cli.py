@@ -235,11 +235,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     """Run the parsed command; errors and interruptions as exit codes (see ``main``)."""
+    from . import precompile
     from .interrupts import Terminated, interrupt_behind
     from .progress import compile_notice, enable_bars
 
     enable_bars(not getattr(args, "quiet", False))
     args.cold_cache = compile_notice(not getattr(args, "quiet", False))
+    helper = precompile.start(args)  # a first run: the leaf kernels compile in a second process
     try:
         try:
             from .threads import thread_count
@@ -268,6 +270,8 @@ def _run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("mbs-pendulum: interrupted; checkpoints written so far are kept", file=sys.stderr)
         return 130
+    finally:
+        precompile.stop(helper)
 
 
 if __name__ == "__main__":

@@ -259,3 +259,18 @@ class Propagator:
         self.tau_prev = float(taus[-1])
         self.t = b
         return float(integral)
+
+
+def warm_leaves(model: ChainModel, phase: bool = True) -> list[str]:
+    """Compile the kernels ``flow_variational`` reaches last, ahead of it, for ``model``:
+    ``jacobian_with`` (and the closed-form Jacobian under it), then ``_rk4_stage``. A helper
+    process calls this on a first run (``mbs_pendulum.precompile``, ``analytic.warm``);
+    the arrays are placeholders of the flow's own types. Returns the kernels' names."""
+    p = model.packed(0.0)
+    work = kernel_work(p)
+    n2 = 2 * model.n_links
+    d = n2 + (1 if phase else 0)
+    x = np.zeros(n2)
+    jacobian_with(0.0, x, p, work)
+    _rk4_stage(x, np.eye(d), np.zeros(n2), np.zeros((d, d)), 0.5, np.empty(n2), np.empty((d, d)))
+    return ["jacobian_with", "_rk4_stage"]

@@ -1,0 +1,165 @@
+"""First runs on two cores: a helper process compiles a command's leaf kernels meanwhile.
+
+Numba compiles one function at a time per process, depth first from the stepping loop
+(``analytic.warm`` explains the split). For ``simulate`` with the closed form and for
+``lyapunov`` of a chain without limiters, while the kernel cache is cold, the command
+starts ``python -m mbs_pendulum.precompile COMMAND CONFIG [--set ...]``. The helper
+loads the same config and compiles the kernels the loop reaches last, in reverse order.
+Each one lands in numba's on-disk cache, and the command loads it from there when it
+gets to it.
+
+The helper changes no result: a kernel is the same whichever process compiled it. It
+writes only numba's cache, whose files numba replaces atomically. It stops with the
+command: it is terminated when the command ends or is interrupted, and it ends itself
+if the command dies (Linux: ``PR_SET_PDEATHSIG``).
+
+``MBS_PENDULUM_PRECOMPILE=0`` turns it off. It is also off on one core, and where the
+path's kernels are already cached.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+from typing import Sequence
+
+#: environment switch: "0" turns the helper off
+ENV = "MBS_PENDULUM_PRECOMPILE"
+#: the kernels whose cache index says a path is compiled: the last ones the helper compiles
+_MARKERS = {
+    "free": [("analytic.dop853", "start_step_trial")],
+    "events": [("analytic.dop853", "start_step_trial"), ("analytic.event_location", "_first_crossing")],
+    "flow": [("mbs_pendulum.analysis.variational", "_rk4_stage")],
+}
+
+
+def _cached(module: str, name: str) -> bool:
+    """Whether numba's cache index of module.name exists and is newer than its source."""
+    import importlib
+
+    try:
+        disp = getattr(importlib.import_module(module), name)
+        index = Path(disp._cache._cache_file._index_path)  # numba's locator (NUMBA_CACHE_DIR included)
+        source = Path(disp.py_func.__code__.co_filename)
+        return index.is_file() and index.stat().st_mtime >= source.stat().st_mtime
+    except (AttributeError, ImportError, OSError):
+        return False
+
+
+def wanted(args: argparse.Namespace) -> list[str] | None:
+    """The helper's command line for parsed CLI ``args``, or None where it would not help:
+    switched off, one core, a command or backend it does not serve, or kernels cached."""
+    if os.environ.get(ENV, "1") == "0" or (os.cpu_count() or 1) < 2:
+        return None
+    command = getattr(args, "command", None)
+    if command == "simulate" and getattr(args, "backend", None) in (None, "analytic"):
+        kinds = ("free", "events")
+    elif command == "lyapunov":
+        kinds = ("flow",)
+    else:
+        return None
+    if all(_cached(m, f) for k in kinds for m, f in _MARKERS[k]):
+        return None
+    sets = [a for s in getattr(args, "set", []) or [] for a in ("--set", s)]
+    return [command, str(args.config), *sets]
+
+
+def start(args: argparse.Namespace) -> subprocess.Popen | None:
+    """Start the helper for ``args`` (see ``wanted``); None where none is started."""
+    argv = wanted(args)
+    if argv is None:
+        return None
+    roots = {str(Path(__file__).resolve().parents[1])}  # mbs_pendulum's and analytic's parent
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([*roots, *filter(None, [env.get("PYTHONPATH")])])
+    try:
+        return subprocess.Popen([sys.executable, "-m", "mbs_pendulum.precompile", *argv], env=env,
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:
+        return None  # no second process: the command compiles everything itself, as without it
+
+
+def stop(proc: subprocess.Popen | None) -> None:
+    """Terminate the helper if it still runs, and reap it (no process is left behind)."""
+    if proc is None:
+        return
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to send SIGTERM to this process when its parent ends."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def compile_leaves(command: str, config: str, sets: Sequence[str]) -> list[str]:
+    """Compile the leaf kernels of ``command`` on ``config`` in this process; their names.
+
+    simulate: the event location's and DOP853's leaves (``analytic.warm``), or only
+    DOP853's without limiters; lyapunov of a chain without limiters: the variational flow's
+    (``mbs_pendulum.analysis.variational.warm_leaves``).
+    """
+    import numpy as np
+
+    from .config import load_config, parse_set
+
+    cfg = load_config(config, parse_set(list(sets)))
+    model = cfg.model
+    x0 = np.asarray(cfg.x0, dtype=float)
+    if x0.size == 2 * model.n_links and model.n_state > x0.size:
+        x0 = np.append(x0, model.forcing.value(float(cfg.t_eval[0])))
+    if command == "lyapunov":
+        if cfg.limiters:
+            return []
+        from .analysis.variational import warm_leaves
+
+        return warm_leaves(model)
+    from analytic import warm
+
+    if not cfg.limiters:
+        return warm.free_leaves(x0)
+    from analytic.dynamics import kernel_work
+    from analytic.limiters import pack
+
+    p = model.packed(0.0)
+    return warm.event_leaves(p, kernel_work(p), pack(cfg.limiters, model.n_links), x0)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The helper: ``python -m mbs_pendulum.precompile COMMAND CONFIG [--set PATH=VALUE ...]``."""
+    _die_with_parent()
+    ap = argparse.ArgumentParser(prog="mbs_pendulum.precompile", description=__doc__.splitlines()[0])
+    ap.add_argument("command", choices=["simulate", "lyapunov"])
+    ap.add_argument("config")
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--verbose", action="store_true", help="print the kernels compiled")
+    args = ap.parse_args(argv)
+    try:
+        done = compile_leaves(args.command, args.config, args.set)
+    except Exception as exc:  # only an optimisation: the command compiles whatever is missing
+        if args.verbose:
+            print(f"precompile: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+    if args.verbose:
+        print("precompiled: " + ", ".join(done), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
