@@ -48,9 +48,10 @@ def _stage_sum(A: np.ndarray) -> list[str]:
     L = [f"@nb.njit({JIT})", "def stage_sum(K, s, y, h, out, n2):",
          '    """out[i] = y[i] + h sum_{j<s} A[s, j] K[j, i], i < n2 (an int or a ``state_token``): the argument of stage s (0 <= s <= 15;',
          '    s = 0 is y itself, s = 12 the step\'s end, A[12] = B)."""',
-         "    if s == 0:", "        for i in range(state_size(n2)):", "            out[i] = y[i]"]
+         "    ns = state_size(n2)  # once: each call of the inlined overload costs compile time",
+         "    if s == 0:", "        for i in range(ns):", "            out[i] = y[i]"]
     for s in range(1, A.shape[0]):
-        L += [f"    elif s == {s}:", "        for i in range(state_size(n2)):",
+        L += [f"    elif s == {s}:", "        for i in range(ns):",
               f"            out[i] = y[i] + h * ({_dot(A[s])})"]
     return L
 

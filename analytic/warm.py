@@ -25,12 +25,14 @@ from .dop853 import ZERO, state_token
 Array = np.ndarray
 
 
-def free_leaves(x0: Array, rtol: float = 1e-10, atol: float = 1e-12) -> list[str]:
-    """Compile DOP853's leaf kernels for a state like x0 (1-D, float), in the reverse of
-    the order ``event_location.event_segment`` first calls them.
+def free_leaves(x0: Array, rtol: float = 1e-10, atol: float = 1e-12, stage_sum: bool = True) -> list[str]:
+    """Compile DOP853's leaf kernels for a state like x0 (1-D, float): the stage sum first
+    (``stage_sum``; the free loop reaches it after typing its own body, the helper's head
+    start), then the others in the reverse of the order ``event_location.event_segment``
+    first calls them.
 
-    Returns the kernels' names, in the order compiled. The stage sums and the field's kernel
-    are left out: the loop calls them first, so its own process compiles them.
+    Returns the kernels' names, in the order compiled. The field's kernel is left out: the
+    loop calls it first, so its own process compiles it.
     """
     ns = x0.size
     n2 = state_token(ns)
@@ -41,6 +43,9 @@ def free_leaves(x0: Array, rtol: float = 1e-10, atol: float = 1e-12) -> list[str
     ys = np.empty(ns)
     out = np.zeros((1, ns))
     done = []
+    if stage_sum:
+        steps.stage_sum(Kst, dop853.ONE, y, 1e-3, ys, n2)
+        done.append("stage_sum")
     dop853.copy_into(ys, y)
     done.append("copy_into")
     dop853.eval_dense_row(F, y, 0.5, out, ZERO, n2)
@@ -80,4 +85,5 @@ def event_leaves(p: Array, work: Array | None, G: Array, x0: Array, beta: float 
                        lam, J, xtol, n2)
     location._first_crossing(location.GAP, 0, 1.0, -1.0, np.bool_(True), 1e-9, 2.0, 0.0, 1e-3, F, y, ys, tmp, p,
                              work, G, act, beta, lam, J, xtol, n2)
-    return ["_illinois", "_first_crossing"] + free_leaves(y)
+    # the event loop reaches the stage sum first: its own process compiles it
+    return ["_illinois", "_first_crossing"] + free_leaves(y, stage_sum=False)

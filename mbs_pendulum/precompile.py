@@ -24,8 +24,8 @@ import os
 import signal
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 #: environment switch: "0" turns the helper off
 ENV = "MBS_PENDULUM_PRECOMPILE"
@@ -38,9 +38,22 @@ _MARKERS = {
 
 
 def _cached(module: str, name: str) -> bool:
-    """Whether numba's cache index of module.name exists and is newer than its source."""
-    import importlib
+    """Whether numba's cache index of module.name exists and is newer than its source.
 
+    Read from the files (no import of numba: the helper's head start) unless
+    NUMBA_CACHE_DIR moves the cache; then from numba's own locator.
+    """
+    import importlib
+    import importlib.util
+
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        package, _, stem = module.rpartition(".")
+        spec = importlib.util.find_spec(package)
+        if spec is None or not spec.submodule_search_locations:
+            return False
+        source = Path(list(spec.submodule_search_locations)[0]) / f"{stem}.py"
+        index = list((source.parent / "__pycache__").glob(f"{stem}.{name}-*.nbi"))
+        return bool(index) and source.is_file() and max(p.stat().st_mtime for p in index) >= source.stat().st_mtime
     try:
         disp = getattr(importlib.import_module(module), name)
         index = Path(disp._cache._cache_file._index_path)  # numba's locator (NUMBA_CACHE_DIR included)
@@ -152,7 +165,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         done = compile_leaves(args.command, args.config, args.set)
-    except Exception as exc:  # only an optimisation: the command compiles whatever is missing
+    except Exception as exc:  # noqa: BLE001 - only an optimisation: the command compiles whatever is missing
         if args.verbose:
             print(f"precompile: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1

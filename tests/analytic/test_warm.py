@@ -21,7 +21,7 @@ from mbs_pendulum.analysis import variational
 from mbs_pendulum.config import load_config
 
 KERNELS = {
-    "copy_into": dop853.copy_into, "eval_dense_row": dop853.eval_dense_row,
+    "stage_sum": _dop853_steps.stage_sum, "copy_into": dop853.copy_into, "eval_dense_row": dop853.eval_dense_row,
     "dense_coefficients": _dop853_steps.dense_coefficients, "step_factor": dop853.step_factor,
     "error_norm": _dop853_steps.error_norm, "start_step": dop853.start_step,
     "start_step_trial": dop853.start_step_trial, "_illinois": event_location._illinois,
@@ -49,7 +49,7 @@ def _x0(cfg) -> np.ndarray:
 def test_free_leaves_are_the_free_loops_signatures() -> None:
     cfg = load_config("c1")
     names = warm.free_leaves(_x0(cfg))
-    assert set(names) <= set(KERNELS) and len(names) == 7
+    assert set(names) <= set(KERNELS) and len(names) == 8
     before = _signatures(names)
     assert all(before.values())
     integrate(cfg.model, cfg.x0, cfg.t_eval[:200])
@@ -61,7 +61,7 @@ def test_event_leaves_are_the_event_loops_signatures() -> None:
     p = cfg.model.packed(0.0)
     names = warm.event_leaves(p, kernel_work(p), pack(cfg.limiters, cfg.model.n_links), _x0(cfg))
     before = _signatures(names)
-    traj, log = integrate_events(cfg.model, cfg.limiters, cfg.x0, cfg.t_eval[:400])
+    _traj, log = integrate_events(cfg.model, cfg.limiters, cfg.x0, cfg.t_eval[:400])
     assert len(log.events) > 0  # the loop located events, so it called the warmed kernels
     assert _added(before) == {}
 
@@ -98,7 +98,7 @@ def test_helper_is_wanted_only_where_it_helps(monkeypatch) -> None:
 
 def test_helper_command_compiles_and_exits() -> None:
     done = subprocess.run([sys.executable, "-m", "mbs_pendulum.precompile", "simulate", "fig3_periodic", "--verbose"],
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=600, check=False)
     assert done.returncode == 0, done.stderr
     assert done.stderr.startswith("precompiled: _illinois, _first_crossing, copy_into")
 
@@ -108,3 +108,9 @@ def test_stop_terminates_a_running_helper() -> None:
     precompile.stop(proc)
     assert proc.poll() is not None  # reaped: no process left behind
     precompile.stop(None)
+
+
+def test_cache_marker_reads_numbas_index() -> None:
+    warm.free_leaves(np.zeros(6))  # compiled, so cached in the index numba keeps beside the source
+    assert precompile._cached("analytic.dop853", "start_step_trial")
+    assert not precompile._cached("analytic.dop853", "no_such_kernel")
