@@ -43,7 +43,6 @@ Run 'mbs-pendulum COMMAND --help' for a command's options."""
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .config import load_config, parse_set
-    from .plotting.runs import plot_angles, plot_phase
     from .simulation import simulate, write_run
 
     cfg = load_config(args.config, parse_set(args.set))
@@ -57,6 +56,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if result.events is not None:
         files.append(csv.with_name(f"{csv.stem}_events.csv"))
     if not args.no_plots:
+        # matplotlib costs ~0.5 s to import: only where plots are drawn
+        from .plotting.runs import plot_angles, plot_phase
+
         files.append(plot_angles(result, out / "angles.png"))
         files.append(plot_phase(result, out / "phase.png"))
     span = result.t[-1] - result.t[0]
