@@ -36,10 +36,19 @@ def test_many_impacts_are_ticks_and_a_long_run_gets_a_zoom(tmp_path: Path) -> No
     run = simulate(load_config("fig3_periodic", {"simulation.t_end_s": 45.0}))
     assert len(run.events.impacts) > FULL_LINES_UP_TO
     fig, ax = plt.subplots()
+    ax.plot(run.t, run.psi[:, 0])
+    ylim = ax.get_ylim()
     _mark_contacts(ax, run)
     tops = [seg[:, 1].max() for coll in ax.collections if "impact" in str(coll.get_label())
             for seg in coll.get_segments()]
     assert tops and max(tops) <= 0.05  # ticks at the bottom (axes fraction), not lines across the data
+    # the permanent-contact spans: one artist over the samples in contact, the panel's full height
+    sliding = [c for c in ax.collections if "sliding" in str(c.get_label())]
+    on = np.any(run.in_contact, axis=1)
+    assert on.any() and len(sliding) == 1 and not ax.patches
+    xy = np.concatenate([p.vertices for p in sliding[0].get_paths()])
+    assert xy[:, 0].min() == run.t[on][0] and xy[:, 0].max() == run.t[on][-1]
+    assert set(np.round(xy[:, 1], 12)) == {0.0, 1.0} and ax.get_ylim() == ylim
     plt.close(fig)
     short = simulate(load_config("fig3_periodic", {"simulation.t_end_s": 10.0}))
     h_long = Image.open(plot_angles(run, tmp_path / "long.png")).size[1]

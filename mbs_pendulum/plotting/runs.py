@@ -81,9 +81,9 @@ def _mark_contacts(ax, result: RunResult) -> None:
             ax.vlines(times, 0, 0.05, transform=ax.get_xaxis_transform(), color="tab:red", lw=0.6,
                       label=f"impact ({len(times)})", zorder=4)
     mask = result.in_contact
-    if mask is not None and mask.size:
-        on = np.any(mask, axis=1)
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], on.astype(int), [0]])))
-        for k, (a, b) in enumerate(zip(edges[::2], edges[1::2])):
-            ax.axvspan(result.t[a], result.t[min(b, len(result.t)) - 1], color="tab:green", alpha=0.2, lw=0,
-                       label=("sliding (permanent contact)" if ev is not None else "in contact") if k == 0 else None)
+    if mask is not None and mask.size and np.any(mask):
+        # every span of contiguous samples in contact, t[a]..t[b - 1], as one collection across the
+        # panel's height (one axvspan per span took 0.6 s of the 1.0 s figure of fig3_periodic's 241)
+        ax.fill_between(result.t, 0, 1, where=np.any(mask, axis=1), transform=ax.get_xaxis_transform(),
+                        color="tab:green", alpha=0.2, lw=0,
+                        label="sliding (permanent contact)" if ev is not None else "in contact")
