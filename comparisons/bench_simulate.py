@@ -25,7 +25,13 @@ and, beside it, independent calls (``rhs_ns_independent``, throughput):
 
 ``same_tolerance``: the DOP853 implementations at one rtol (1e-7), beside the ladder's picks.
 
-    python comparisons/bench_simulate.py [--json] [--target 1e-6]
+The ladder times each method in its own stretch of time, so a slow spell of a busy machine
+can land on one method alone. The compiled runs the ratios compare (analytic, the
+numbalsoda and MuJoCo peers, the same-tolerance rows) are therefore timed again in turns,
+each once per turn for ``--rounds`` turns, and their ``seconds`` are the best over the turns
+(``rounds_in_turn``); Exudyn and scipy keep the ladder's best of ``--repeat``.
+
+    python comparisons/bench_simulate.py [--json] [--target 1e-6] [--repeat 3] [--rounds 15]
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -97,23 +104,35 @@ def best_time(fn, repeat: int) -> tuple[float, np.ndarray]:
     return best, res
 
 
+def in_turns(runs: dict[str, Callable[[], object]], rounds: int) -> dict[str, float]:
+    """Best thread CPU time [s] of each run over ``rounds`` turns, every run once per turn."""
+    best = dict.fromkeys(runs, np.inf)
+    for _ in range(rounds):
+        for name, fn in runs.items():
+            t0 = time.thread_time()
+            fn()
+            best[name] = min(best[name], time.thread_time() - t0)
+    return best
+
+
 def at_tolerance(make, ref: np.ndarray, tol: float, repeat: int) -> dict:
-    """Time and error at one tolerance (after a warm-up run)."""
+    """Time and error at one tolerance (after a warm-up run); "run": the timed callable."""
     fn = make(tol)
     fn()
     sec, psi = best_time(fn, repeat)
-    return {"tolerance": tol, "seconds": sec, "max_err_rad": float(np.abs(psi - ref).max())}
+    return {"tolerance": tol, "seconds": sec, "max_err_rad": float(np.abs(psi - ref).max()), "run": fn}
 
 
 def at_target(name: str, make, ref: np.ndarray, target: float, repeat: int, ladder=LADDER) -> dict:
-    """Loosest tolerance (or step) of the ladder reaching the target; its time and error."""
+    """Loosest tolerance (or step) of the ladder reaching the target; its time and error
+    ("run": the timed callable)."""
     last = None
     for tol in ladder:
         fn = make(tol)
         fn()  # warm-up (compilation, caches)
         sec, psi = best_time(fn, repeat)
         err = float(np.abs(psi - ref).max())
-        last = {"tolerance": tol, "seconds": sec, "max_err_rad": err}
+        last = {"tolerance": tol, "seconds": sec, "max_err_rad": err, "run": fn}
         if err <= target:
             return last
     last["target_missed"] = True
@@ -124,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--target", type=float, default=1e-6, help="max angle error [rad] every method must reach")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs per ladder rung")
+    ap.add_argument("--rounds", type=int, default=15, help="turns of the compiled runs timed in turn")
     ap.add_argument("--frequency", type=float, default=0.6)
     ap.add_argument("--t-end", type=float, default=20.0)
     args = ap.parse_args(argv)
@@ -162,9 +182,9 @@ def main(argv: list[str] | None = None) -> int:
         for name, make in makers.items():
             r = at_target(name, make, ref, args.target, args.repeat)
             peers[name] = {"seconds": r["seconds"], "max_err_rad": r["max_err_rad"], "tolerance": r["tolerance"],
-                           "ratio": r["seconds"] / res["analytic"]["seconds"]}
+                           "run": r["run"]}
             q = at_tolerance(make, ref, SAME_TOLERANCE, args.repeat)
-            same[name] = {**q, "ratio": q["seconds"] / same["analytic"]["seconds"]}
+            same[name] = q
     mj = mujoco_maker(m, x0, te)
     if isinstance(mj, str):
         print(f"MuJoCo peer skipped: {mj}", file=sys.stderr)
@@ -172,7 +192,19 @@ def main(argv: list[str] | None = None) -> int:
         make_mj, mass_err = mj
         r = at_target("mujoco_rk4", make_mj, ref, args.target, args.repeat, STEP_LADDER)
         peers["mujoco_rk4"] = {"seconds": r["seconds"], "max_err_rad": r["max_err_rad"], "tolerance": r["tolerance"],
-                               "ratio": r["seconds"] / res["analytic"]["seconds"], "mass_matrix_rel_err": mass_err}
+                               "mass_matrix_rel_err": mass_err, "run": r["run"]}
+    # the compiled runs again, in turns; then every ratio is of times taken side by side
+    rows = {"analytic": res["analytic"], **peers,
+            **{f"same:{k}": v for k, v in same.items() if k != "tolerance"}}
+    for name, sec in in_turns({k: r["run"] for k, r in rows.items()}, args.rounds).items():
+        rows[name]["seconds"] = sec
+    for r in (*res.values(), *peers.values(), *(v for k, v in same.items() if k != "tolerance")):
+        r.pop("run", None)
+    for r in peers.values():
+        r["ratio"] = r["seconds"] / res["analytic"]["seconds"]
+    for name, r in same.items():
+        if name not in ("tolerance", "analytic"):
+            r["ratio"] = r["seconds"] / same["analytic"]["seconds"]
     tol = res["analytic"]["tolerance"]
     run = integrate(m, x0, te, rtol=tol, atol=tol * 1e-2)
     ns = rhs_ns(m, run.x)
@@ -197,6 +229,7 @@ def main(argv: list[str] | None = None) -> int:
         "limit_ratio": res["analytic"]["seconds"] / limit_s,
         "limit_ratio_independent": res["analytic"]["seconds"] / (run.n_fev * ns_ind * 1e-9),
         "same_tolerance": same,
+        "rounds_in_turn": args.rounds,
     }
     if args.json:
         print(json.dumps(out, indent=2))
