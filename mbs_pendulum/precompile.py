@@ -14,7 +14,8 @@ command: it is terminated when the command ends or is interrupted, and it ends i
 if the command dies (Linux: ``PR_SET_PDEATHSIG``).
 
 ``MBS_PENDULUM_PRECOMPILE=0`` turns it off. It is also off on one core, and where the
-path's kernels are already cached.
+path's kernels are already cached: the path (free chain, limiters) is read from the
+config's file (``_from_file``), which is cheaper than loading the config.
 """
 
 from __future__ import annotations
@@ -63,22 +64,54 @@ def _cached(module: str, name: str) -> bool:
         return False
 
 
+def _from_file(config: str, sets: Sequence[str]) -> tuple[bool | None, bool] | None:
+    """What the YAML that ``config`` names says of the path: (whether it lists limiters, None
+    where a ``--set`` of limiters decides; whether it asks for the Exudyn backend). None for a
+    file that cannot be read or parsed: the command itself reports it, no helper is needed."""
+    import yaml
+
+    from . import strict_yaml
+    from .presets import resolve
+
+    keys = [s.split("=", 1)[0].strip() for s in sets]
+    try:
+        doc = strict_yaml.load(resolve(config).read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return None
+    if not isinstance(doc, dict):
+        return None
+    simulation = doc.get("simulation") if isinstance(doc.get("simulation"), dict) else {}
+    exudyn = simulation.get("backend") == "exudyn" and "simulation.backend" not in keys
+    if any(k.startswith("limiters") for k in keys):
+        return None, exudyn
+    return bool(doc.get("limiters")), exudyn
+
+
 def wanted(args: argparse.Namespace) -> list[str] | None:
     """The helper's command line for parsed CLI ``args``, or None where it would not help:
-    switched off, one core, a command or backend it does not serve, or kernels cached."""
+    switched off, one core, a command, backend or path it does not serve, or the path's
+    kernels cached (a free chain: the free loop's; with limiters: the event loop's)."""
     if os.environ.get(ENV, "1") == "0" or (os.cpu_count() or 1) < 2:
         return None
     command = getattr(args, "command", None)
-    if command == "simulate" and getattr(args, "backend", None) in (None, "analytic"):
-        kinds = ("free", "events")
-    elif command == "lyapunov":
-        kinds = ("flow",)
-    else:
+    if command not in ("simulate", "lyapunov") or getattr(args, "backend", None) not in (None, "analytic"):
         return None
+    sets = list(getattr(args, "set", []) or [])
+    seen = _from_file(str(args.config), sets)
+    if seen is None:
+        return None
+    listed, exudyn = seen
+    if command == "simulate":
+        if exudyn and getattr(args, "backend", None) is None:
+            return None
+        kinds = {True: ("events",), False: ("free",)}.get(listed, ("free", "events"))
+    elif listed:
+        return None  # the helper has no warm-up for the flow through impacts
+    else:
+        kinds = ("flow",)
     if all(_cached(m, f) for k in kinds for m, f in _MARKERS[k]):
         return None
-    sets = [a for s in getattr(args, "set", []) or [] for a in ("--set", s)]
-    return [command, str(args.config), *sets]
+    return [command, str(args.config), *(a for s in sets for a in ("--set", s))]
 
 
 def start(args: argparse.Namespace) -> subprocess.Popen | None:

@@ -10,6 +10,7 @@
 Everything is SI after ``build_config``; a defect raises ``ConfigError`` naming the field.
 """
 
+from ..presets import preset_path, resolve
 from .build import ChainConfig, build_config
 from .io import (
                      LIMITER_PRESETS,
@@ -18,8 +19,6 @@ from .io import (
                      load_config,
                      load_yaml,
                      parse_set,
-                     preset_path,
-                     resolve,
 )
 from .limiters import build_limiters, parse_limiters
 from .schema import (

@@ -6,7 +6,6 @@ name exists; a folder of that name does not hide the preset.
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -14,27 +13,13 @@ import yaml
 
 from .. import strict_yaml
 from ..errors import ConfigError
+from ..presets import resolve
 from .build import ChainConfig, build_config
 
 PRESETS = ("a1", "b1", "c1")
 #: bundled examples with rigid limiters (impacts, permanent contact)
 LIMITER_PRESETS = ("piston", "fig3_periodic", "fig3_quasiperiodic", "fig3_chaotic", "fig3_quasiperiodic_impacts",
                    "c1_stop")
-
-
-def preset_path(name: str) -> Path:
-    """Path of a bundled preset (``mbs_pendulum/presets/<name>.yaml``, e.g. 'c1')."""
-    return Path(str(resources.files("mbs_pendulum.presets") / f"{name.lower()}.yaml"))
-
-
-def resolve(path_or_preset: str | Path) -> Path:
-    """The file a config argument names: a file of that name if there is one, else the
-    bundled preset of that name if there is one, else the path as given."""
-    path = Path(str(path_or_preset))
-    if path.is_file():
-        return path
-    preset = preset_path(str(path_or_preset))
-    return preset if preset.is_file() else path
 
 
 def load_yaml(path_or_preset: str | Path) -> tuple[Any, str, Path]:

@@ -19,6 +19,7 @@ from analytic.limiters import pack
 from mbs_pendulum import precompile
 from mbs_pendulum.analysis import variational
 from mbs_pendulum.config import load_config
+from mbs_pendulum.presets import preset_path
 
 KERNELS = {
     "stage_sum": _dop853_steps.stage_sum, "copy_into": dop853.copy_into, "eval_dense_row": dop853.eval_dense_row,
@@ -94,6 +95,25 @@ def test_helper_is_wanted_only_where_it_helps(monkeypatch) -> None:
     monkeypatch.delenv(precompile.ENV)
     monkeypatch.setattr(precompile, "_cached", lambda module, name: True)
     assert precompile.wanted(_args("simulate", "c1", backend=None)) is None
+
+
+def test_helper_looks_only_at_the_configs_own_path(monkeypatch, tmp_path) -> None:
+    """After a free chain's first run only the free loop's kernels are cached: a later run of
+    it starts no helper, a chain with limiters still does (and the other way round)."""
+    free_only = {("analytic.dop853", "start_step_trial")}
+    monkeypatch.setattr(precompile, "_cached", lambda module, name: (module, name) in free_only)
+    assert precompile.wanted(_args("simulate", "c1", backend=None)) is None
+    assert precompile.wanted(_args("simulate", "fig3_periodic", backend=None)) == ["simulate", "fig3_periodic"]
+    # a --set of the limiters is not read from the file: both paths count
+    assert precompile.wanted(_args("simulate", "c1", backend=None, set=["limiters=[]"])) is not None
+    assert precompile.wanted(_args("lyapunov", "fig3_periodic")) is None  # no warm-up through impacts
+    assert precompile.wanted(_args("lyapunov", "c1")) == ["lyapunov", "c1"]
+    exudyn = tmp_path / "c1_exudyn.yaml"
+    exudyn.write_text(preset_path("c1").read_text().replace("backend: analytic", "backend: exudyn"))
+    monkeypatch.setattr(precompile, "_cached", lambda module, name: False)
+    assert precompile.wanted(_args("simulate", str(exudyn), backend=None)) is None
+    assert precompile.wanted(_args("simulate", str(exudyn), backend="analytic")) == ["simulate", str(exudyn)]
+    assert precompile.wanted(_args("simulate", str(tmp_path / "missing.yaml"), backend=None)) is None
 
 
 def test_helper_command_compiles_and_exits() -> None:

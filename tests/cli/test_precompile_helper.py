@@ -11,6 +11,7 @@ import pytest
 
 from mbs_pendulum import precompile
 from mbs_pendulum.cli import main
+from mbs_pendulum.presets import preset_path
 
 
 @pytest.fixture
@@ -38,9 +39,17 @@ def test_simulate_starts_a_helper_and_leaves_none_behind(started: list, tmp_path
 
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="the helper runs only with a second core")
 def test_bad_input_still_stops_the_helper(started: list, tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.yaml"  # valid YAML, so the helper starts; a field the config rejects
+    bad.write_text(preset_path("c1").read_text().replace("t_end_s: 20.0", "t_end_s: -1.0"))
+    assert main(["simulate", str(bad), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    assert "bad.yaml" in capsys.readouterr().err
+    assert started and started[0] is not None and started[0].poll() is not None
+
+
+def test_an_unreadable_config_starts_none(started: list, tmp_path: Path, capsys) -> None:
     assert main(["simulate", str(tmp_path / "missing.yaml"), "--quiet", "--out", str(tmp_path / "o")]) == 2
     assert "missing.yaml" in capsys.readouterr().err
-    assert started and started[0].poll() is not None
+    assert started == [None]
 
 
 def test_other_commands_start_none(started: list, tmp_path: Path) -> None:
