@@ -24,15 +24,30 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM received (exit status 143)."""
 
 
+#: the process that installed ``_on_sigterm`` (a forked child inherits the handler)
+_HANDLER_PID: int | None = None
+
+
 def _on_sigterm(signum: int, frame: FrameType | None) -> None:
+    """``Terminated`` in the process that installed the handler. In a child forked from it
+    before the child's own initializer ran (``worker_init``), SIGTERM ends the child as the
+    default action does: raised there, ``Terminated`` would run the parent's clean-up in
+    the child, copied stack and all (seen: a pool worker that its parent stopped while it
+    was being forked printed the CLI's "terminated" line and an atexit traceback)."""
+    if os.getpid() != _HANDLER_PID:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+        os._exit(128 + int(signal.SIGTERM))  # pragma: no cover - the signal ends it first
     raise Terminated()
 
 
 def install_handlers():
     """SIGTERM -> ``Terminated`` in this process (from the main thread only); returns the
     previous handler for ``restore_handlers`` (None when nothing was changed)."""
+    global _HANDLER_PID
     if threading.current_thread() is not threading.main_thread():
         return None
+    _HANDLER_PID = os.getpid()
     return signal.signal(signal.SIGTERM, _on_sigterm)
 
 
