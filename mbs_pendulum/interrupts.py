@@ -57,7 +57,8 @@ def restore_handlers(previous) -> None:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
+    """Ask Linux to send SIGTERM to this process when its parent ends (elsewhere: nothing)."""
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
         libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
@@ -69,7 +70,7 @@ def worker_init(parent_pid: int | None = None) -> None:
     """Initializer of local worker processes (see the module docstring)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    _die_with_parent()
+    die_with_parent()
     if parent_pid is not None and os.getppid() != parent_pid:  # the parent died before prctl
         os._exit(1)
 

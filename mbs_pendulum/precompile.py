@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -142,18 +141,6 @@ def stop(proc: subprocess.Popen | None) -> None:
             proc.wait()
 
 
-def _die_with_parent() -> None:
-    """Ask Linux to send SIGTERM to this process when its parent ends."""
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-
-
 def compile_leaves(command: str, config: str, sets: Sequence[str]) -> list[str]:
     """Compile the leaf kernels of ``command`` on ``config`` in this process; their names.
 
@@ -189,7 +176,9 @@ def compile_leaves(command: str, config: str, sets: Sequence[str]) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The helper: ``python -m mbs_pendulum.precompile COMMAND CONFIG [--set PATH=VALUE ...]``."""
-    _die_with_parent()
+    from .interrupts import die_with_parent
+
+    die_with_parent()
     ap = argparse.ArgumentParser(prog="mbs_pendulum.precompile", description=__doc__.splitlines()[0])
     ap.add_argument("command", choices=["simulate", "lyapunov"])
     ap.add_argument("config")
