@@ -34,7 +34,7 @@ from .dynamics import ChainModel, base_size, field_kernel, kernel_work
 from .event_location import EVENT_XTOL_S, event_segment
 from .event_log import Event, EventLog, EventRecord
 from .impact_law import _kinetic, impact_map, solve_lcp
-from .integrate import IntegrationError, Trajectory
+from .integrate import IntegrationError, Trajectory, full_state
 from .limiters import Contact, LimiterError, pack
 
 
@@ -108,10 +108,8 @@ def integrate_events(
     if t_eval.ndim != 1 or t_eval.size < 1 or np.any(np.diff(t_eval) < 0):
         raise ValueError("t_eval must be a non-empty, non-decreasing 1-D array")
     n = model.n_links
-    x0 = np.ascontiguousarray(x0, dtype=float)
     t0, tf = float(t_eval[0]), float(t_eval[-1])
-    if x0.size == 2 * n and model.n_state > x0.size:
-        x0 = np.append(x0, model.forcing.value(t0))
+    x0 = full_state(model, x0, t0)
     if x0.size != model.n_state:
         raise ValueError(f"x0 has {x0.size} entries, expected {model.n_state}")
     G = pack(contacts, n) if contacts else np.zeros((0, 2 * n + 3))

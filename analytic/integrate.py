@@ -88,6 +88,16 @@ class Trajectory:
         return self.x[:, 2 * self.n_links :]
 
 
+def full_state(model: ChainModel, x0: Array, t0: float) -> Array:
+    """The model's initial state from x0 at t0 [s]: (psi [rad], psi_dot [rad/s]) of 2n entries
+    extended by a lagged drive's torque in its steady state, tau_m(t0) = M_e(t0) [N m]; any
+    other x0 as it is (a float array)."""
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    if x0.size == 2 * model.n_links and model.n_state > x0.size:
+        x0 = np.append(x0, model.forcing.value(t0))
+    return x0
+
+
 def integrate(
     model: ChainModel,
     x0: Array,
@@ -105,11 +115,8 @@ def integrate(
     t_eval = np.ascontiguousarray(t_eval, dtype=float)
     if t_eval.ndim != 1 or t_eval.size < 1 or np.any(np.diff(t_eval) < 0):
         raise ValueError("t_eval must be a non-empty, non-decreasing 1-D array")
-    x0 = np.ascontiguousarray(x0, dtype=float)
     t0, tf = float(t_eval[0]), float(t_eval[-1])
-    if x0.size == 2 * model.n_links and model.n_state > x0.size:
-        # the lagged drive starts in its steady state, tau_m(t0) = M_e(t0)
-        x0 = np.append(x0, model.forcing.value(t0))
+    x0 = full_state(model, x0, t0)
     if x0.size != model.n_state:
         raise ValueError(f"x0 has {x0.size} entries, expected {model.n_state}")
     cuts, taus = model.forcing.segments(t0, tf)

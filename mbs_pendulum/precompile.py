@@ -148,15 +148,13 @@ def compile_leaves(command: str, config: str, sets: Sequence[str]) -> list[str]:
     DOP853's without limiters; lyapunov of a chain without limiters: the variational flow's
     (``mbs_pendulum.analysis.variational.warm_leaves``).
     """
-    import numpy as np
+    from analytic.integrate import full_state
 
     from .config import load_config, parse_set
 
     cfg = load_config(config, parse_set(list(sets)))
     model = cfg.model
-    x0 = np.asarray(cfg.x0, dtype=float)
-    if x0.size == 2 * model.n_links and model.n_state > x0.size:
-        x0 = np.append(x0, model.forcing.value(float(cfg.t_eval[0])))
+    x0 = full_state(model, cfg.x0, float(cfg.t_eval[0]))
     if command == "lyapunov":
         if cfg.limiters:
             return []

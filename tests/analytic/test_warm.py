@@ -15,6 +15,7 @@ import pytest
 from analytic import _dop853_steps, dop853, event_location, integrate, warm
 from analytic.dynamics import jacobian_with, kernel_work
 from analytic.events import integrate_events
+from analytic.integrate import full_state
 from analytic.limiters import pack
 from mbs_pendulum import precompile
 from mbs_pendulum.analysis import variational
@@ -41,10 +42,7 @@ def _added(before: dict[str, list]) -> dict[str, list]:
 
 
 def _x0(cfg) -> np.ndarray:
-    x0 = np.asarray(cfg.x0, dtype=float)
-    if x0.size == 2 * cfg.model.n_links and cfg.model.n_state > x0.size:
-        x0 = np.append(x0, cfg.model.forcing.value(0.0))
-    return x0
+    return full_state(cfg.model, cfg.x0, float(cfg.t_eval[0]))
 
 
 def test_free_leaves_are_the_free_loops_signatures() -> None:
