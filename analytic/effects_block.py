@@ -91,11 +91,12 @@ class Effects:
 
     def _pack(self) -> Array:
         per = [np.nan_to_num(self.vector(f[0])) for f in INDEX_FIELDS]
+        # the effects with a non-zero amplitude field (each field's test once: a fit builds
+        # the block for every parameter set)
+        on = {f[3] for f, v in zip(INDEX_FIELDS, per) if f[2] and np.any(v != 0.0)}
         for effect, names in CONTEXT_FIELDS.items():
-            on = any(f[3] == effect and f[2] and np.any(v != 0.0) for f, v in zip(INDEX_FIELDS, per))
-            if on and any(getattr(self, name) is None for name in names):
+            if effect in on and any(getattr(self, name) is None for name in names):
                 raise ValueError(f"{effect.replace('_', ' ')} needs {' and '.join(names)} (a physical chain)")
         scalar = [float(getattr(self, f[0])) for f in SCALAR_FIELDS]
-        flags = [1.0 if any(f[3] == e and f[2] and np.any(v != 0.0) for f, v in zip(INDEX_FIELDS, per)) else 0.0
-                 for e in FLAG_EFFECTS]
+        flags = [1.0 if e in on else 0.0 for e in FLAG_EFFECTS]
         return np.concatenate([[1.0 if self.active else 0.0], flags, *per, scalar, [self.gravity_mps2]])
