@@ -15,8 +15,9 @@ from __future__ import annotations
 import itertools
 import os
 import threading
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from collections.abc import Callable, Iterable
+from contextlib import contextmanager
 from typing import TypeVar
 
 from .errors import MbsPendulumError
@@ -124,3 +125,18 @@ def thread_map(fn: Callable[[T], R], items: Iterable[T]) -> list[R]:
     if errors:
         raise errors[0]
     return results
+
+
+@contextmanager
+def serial_blas() -> Iterator[None]:
+    """BLAS and LAPACK in the calling thread only, within the block (``threadpoolctl``).
+
+    Identification alternates ``thread_map`` over the cores with vector and sparse algebra
+    in one thread (the trust-region solver's LSMR, the residuals' sums). OpenBLAS spreads a
+    dot product of the ~10^4 residuals over its own threads, which then spin waiting for
+    the next call: on 2 cores they took a third of the benchmark's CPU from the compiled
+    integrations running next to them. One level of parallelism, this module's."""
+    from threadpoolctl import threadpool_limits  # imported here: ~20 ms of every command's start otherwise
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield

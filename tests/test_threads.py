@@ -103,3 +103,16 @@ def test_the_cli_names_a_bad_thread_count_in_one_line(tmp_path) -> None:
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and THREADS_ENV in lines[0], r.stderr
+
+
+def test_serial_blas_holds_blas_to_one_thread_within_its_block() -> None:
+    """Inside ``serial_blas`` every loaded BLAS runs in one thread (its own threads would spin
+    beside the pool's); after it, BLAS is as it was."""
+    from threadpoolctl import threadpool_info
+
+    np.ones(4) @ np.ones(4)  # BLAS loaded
+    before = [(d["filepath"], d["num_threads"]) for d in threadpool_info() if d["user_api"] == "blas"]
+    assert before, "numpy's BLAS is not visible to threadpoolctl"
+    with threads.serial_blas():
+        assert all(d["num_threads"] == 1 for d in threadpool_info() if d["user_api"] == "blas")
+    assert [(d["filepath"], d["num_threads"]) for d in threadpool_info() if d["user_api"] == "blas"] == before
