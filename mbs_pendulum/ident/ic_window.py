@@ -27,6 +27,12 @@ from analytic.sensitivity import SensitivityRun
 
 #: smallest number of samples a window must hold to fix 2n initial states
 MIN_WINDOW_SAMPLES = 4
+#: MINPACK's stopping tests of a window fit: relative reduction of the sum of squares, and
+#: relative step in the scaled state. The sum of a window of N samples is known only to
+#: ~sqrt(2 / N) (its noise), and its state to ~sigma / sqrt(N): tighter tests (1e-12, 1e-10)
+#: cost a sensitivity run more per fit (3 to 4 on average) and moved no fitted parameter
+#: beyond 1e-6 relative on the identification benchmark
+FTOL, XTOL = 1e-8, 1e-7
 
 
 def window_samples(t: np.ndarray, window_s: float, n_links: int) -> int:
@@ -99,7 +105,7 @@ def fit_initial_state_rms(model: ChainModel, t: np.ndarray, psi: np.ndarray, x_g
 
     try:
         z, _, info, _, _ = leastsq(lambda z: run(z)[0], x_guess / scale, Dfun=lambda z: run(z)[1],
-                                     full_output=True, ftol=1e-12, xtol=1e-10, gtol=1e-8, maxfev=40)
+                                     full_output=True, ftol=FTOL, xtol=XTOL, gtol=1e-8, maxfev=40)
     except (ValueError, TypeError, FloatingPointError):
         return x_guess, None
     x = z * scale
