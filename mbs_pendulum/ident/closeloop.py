@@ -289,8 +289,9 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     say(f"close-loop: {len(whole)} runs for the fit (validation: {protocol}, {100 * settings.validation_fraction:.0f} %), "
         f"noise floor {floor:.3e} rad^2; fitting the base model")
     prior = structure.values()
-    def fit(s, r):
-        return fit_structure(s, r, max_iterations=settings.max_iterations, progress=progress, stall_rtol=STALL_RTOL)
+    def fit(s, r, **options):
+        return fit_structure(s, r, max_iterations=settings.max_iterations, progress=progress, stall_rtol=STALL_RTOL,
+                             **options)
 
     base, runs, plan = plan_stages(structure, fit_data, None, rate, floor, fit, settings.horizon_s,
                                    settings.drive_timing, say=say)

@@ -137,7 +137,8 @@ def load(key: str) -> FitResult | None:
         return None
     _STORE["replayed"] += 1
     return FitResult(np.array(doc["z"], float), float(doc["fcr"]), doc["method"], float(doc["evaluations"]),
-                     float(doc["seconds"]), int(doc["iterations"]), list(doc["history"]), str(doc["message"]))
+                     float(doc["seconds"]), int(doc["iterations"]), list(doc["history"]), str(doc["message"]),
+                     bool(doc.get("provisional", False)))
 
 
 def save(key: str, fit: FitResult) -> None:
@@ -147,7 +148,8 @@ def save(key: str, fit: FitResult) -> None:
         return
     doc = {"key": key, "z": [float(v) for v in np.asarray(fit.z, float)], "fcr": float(fit.fcr),
            "method": fit.method, "evaluations": float(fit.evaluations), "seconds": float(fit.seconds),
-           "iterations": int(fit.iterations), "history": fit.history, "message": str(fit.message)}
+           "iterations": int(fit.iterations), "history": fit.history, "message": str(fit.message),
+           "provisional": bool(fit.provisional)}
     path = folder / f"{key[:32]}.json"
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps(doc))

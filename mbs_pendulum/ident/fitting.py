@@ -23,7 +23,7 @@ from ..effects import REGISTRY
 from ..errors import ConfigError
 from . import fit_store
 from . import jacobian as jacobians
-from .optimizers import OPTIMIZERS, Checkpoint, FitResult
+from .optimizers import CONTINUATION_STALL, OPTIMIZERS, Checkpoint, FitResult
 from .parameters import EffectTerm, ModelStructure
 from .problem import IdentificationProblem, RunData
 from .uncertainty import block_uncertainty, parameter_uncertainty
@@ -127,7 +127,19 @@ def fit_structure(structure: ModelStructure, runs: list[RunData], optimizer: str
                   max_iterations: int = 60, estimate_ic: bool = True, checkpoint: Path | None = None,
                   resume: bool = False, progress: Callable[[dict], None] | None = None,
                   z0: np.ndarray | None = None, x0s: list[np.ndarray] | None = None,
-                  uncertainty: bool = True, jacobian: str = "auto", **kw) -> IdentificationResult:
+                  uncertainty: bool = True, jacobian: str = "auto", continuation: bool = False,
+                  **kw) -> IdentificationResult:
+    """Fit ``structure`` to ``runs`` with ``optimizer`` from z0 (default: the structure's
+    values and the runs' initial-state estimates, or x0s).
+
+    ``continuation``: an intermediate stage of ``shooting.plan_stages`` (another fit starts
+    from this one's result): least squares may stop at the looser ``CONTINUATION_STALL``
+    test, its ``fit.provisional`` then True; other optimizers ignore it. ``uncertainty``: the
+    parameters' standard errors (False: skipped, ``uncertainty`` empty). Other keywords go to
+    the optimizer (``optimizers.OPTIMIZERS``; least squares' ``prior_fcr`` continues a
+    provisional fit)."""
+    if continuation and optimizer == "least_squares":
+        kw = {**kw, "continuation": CONTINUATION_STALL}
     problem = IdentificationProblem(structure, runs, estimate_initial_conditions=estimate_ic, jacobian_kind=jacobian)
     z0 = problem.pack(x0s=x0s) if z0 is None else z0
     fn = OPTIMIZERS[optimizer]

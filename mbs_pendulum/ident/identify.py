@@ -69,10 +69,9 @@ def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: 
     floor = estimate_noise_floor(prepare_runs(data, rate, run_names, drive_timing))
     stage = {"k": 0}
 
-    def fit(s: ModelStructure, runs: list[RunData]) -> IdentificationResult:
+    def fit(s: ModelStructure, runs: list[RunData], z0: np.ndarray | None = None, **options) -> IdentificationResult:
         nonlocal summary
         stage["k"] += 1
-        z0 = None
         if starts > 1 and stage["k"] == 1:
             from .multistart import run_multistart
             from .multistart import summary as multistart_summary
@@ -84,7 +83,7 @@ def identify(cfg: ChainConfig, data: ExperimentSet, out: str | Path, optimizer: 
         before = fit_store.replayed()
         # no checkpoint: the fit goes through the store (stored when it finishes, replayed on resume)
         res = fit_structure(s, runs, optimizer, ident.max_iterations, estimate_ic, None, False,
-                            None if quiet else print_progress(), z0=z0, jacobian=ident.jacobian)
+                            None if quiet else print_progress(), z0=z0, jacobian=ident.jacobian, **options)
         if fit_store.replayed() > before:
             say(f"    fit replayed from {fits}: F_cr {res.fcr:.6e} rad^2 ({res.fit.iterations} iterations)")
         return res

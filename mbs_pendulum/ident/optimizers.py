@@ -17,7 +17,7 @@ import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy.optimize import least_squares, minimize
@@ -27,6 +27,12 @@ from .jacobian import jacobian
 from .problem import IdentificationProblem
 
 Progress = Callable[[dict], None]
+
+#: an intermediate stage of a continuation (``shooting.plan_stages``: another fit starts from
+#: its result) stops when this many iterations together lower F_cr by less than this
+#: (relative), marked provisional; a provisional fit that is kept is continued to the
+#: caller's own test
+CONTINUATION_STALL = (1e-3, 2)
 
 
 @dataclass
@@ -39,6 +45,14 @@ class FitResult:
     iterations: int
     history: list[dict] = field(default_factory=list)
     message: str = ""
+    #: stopped at a continuation stage's looser stall test (``least_squares_fit``'s
+    #: ``continuation``), not at the fit's own tests: to be continued if it is kept
+    provisional: bool = False
+
+
+def _stalled(fcr: list[float], rtol: float, iterations: int) -> bool:
+    """Whether the last ``iterations`` iterations together lowered F_cr by less than rtol (relative)."""
+    return len(fcr) > iterations and fcr[-1 - iterations] - fcr[-1] < rtol * fcr[-1]
 
 
 class CheckpointError(MbsPendulumError, ValueError):
@@ -100,12 +114,20 @@ def _clip(z: np.ndarray, problem: IdentificationProblem) -> np.ndarray:
 def least_squares_fit(problem: IdentificationProblem, z0: np.ndarray, max_iterations: int = 60,
                       progress: Progress | None = None, checkpoint: Checkpoint | None = None,
                       resume: bool = False, ftol: float = 1e-8, stall_rtol: float = 1e-5,
-                      stall_iterations: int = 3) -> FitResult:
+                      stall_iterations: int = 3, continuation: tuple[float, int] | None = None,
+                      prior_fcr: Sequence[float] = ()) -> FitResult:
     """TRF least squares; one iteration = one Jacobian. Stops on scipy's tests (ftol) or when
     ``stall_iterations`` iterations together lowered F_cr by less than ``stall_rtol``
     (relative). Resumable from its checkpoint: a resumed fit restarts scipy's TRF from the
     best iterate saved (its trust radius and column scale start afresh, so it may take other
-    steps than the uninterrupted fit and stop elsewhere within the stopping tests)."""
+    steps than the uninterrupted fit and stop elsewhere within the stopping tests).
+
+    ``continuation``: (rtol, iterations) of a looser stall test for a stage that another fit
+    follows (``CONTINUATION_STALL``); stopped there, the result is ``provisional``.
+    ``prior_fcr``: F_cr of the iterations of the fit this one continues from its last iterate
+    (z0; this fit's first iteration evaluates it again): the stall tests count them, so the
+    continued fit stops as soon as they hold over both fits' iterations, not only once it has
+    taken ``stall_iterations`` steps of its own."""
     checkpoint = checkpoint or Checkpoint(None)
     checkpoint.key = checkpoint.key or problem_key(problem)
     t_start = time.perf_counter()
@@ -115,10 +137,12 @@ def least_squares_fit(problem: IdentificationProblem, z0: np.ndarray, max_iterat
         z0, history = np.array(doc["z"]), doc.get("history", [])
         done_iters, evals0, secs0 = doc.get("iterations", 0), doc.get("evaluations", 0.0), doc.get("seconds", 0.0)
         if doc.get("finished"):
-            return FitResult(z0, problem.fcr(z0), "least_squares", evals0, secs0, done_iters, history, "resumed: done")
+            return FitResult(z0, problem.fcr(z0), "least_squares", evals0, secs0, done_iters, history, "resumed: done",
+                             bool(doc.get("provisional", False)))
     problem.evaluations = evals0
     z0 = _clip(z0, problem)
-    state = {"it": done_iters}
+    state = {"it": done_iters, "provisional": False}
+    earlier = [float(f) for f in prior_fcr][:-1]
 
     def jac(z: np.ndarray) -> np.ndarray:
         J = jacobian(problem, z)
@@ -134,8 +158,11 @@ def least_squares_fit(problem: IdentificationProblem, z0: np.ndarray, max_iterat
         return J
 
     def stalled(intermediate_result=None) -> None:
-        f = [h["fcr"] for h in history]
-        if len(f) > stall_iterations and f[-1 - stall_iterations] - f[-1] < stall_rtol * f[-1]:
+        f = earlier + [h["fcr"] for h in history]
+        if _stalled(f, stall_rtol, stall_iterations):
+            raise StopIteration
+        if continuation is not None and _stalled(f, *continuation):
+            state["provisional"] = True
             raise StopIteration
 
     lo, hi = problem.bounds()
@@ -147,8 +174,10 @@ def least_squares_fit(problem: IdentificationProblem, z0: np.ndarray, max_iterat
     seconds = secs0 + time.perf_counter() - t_start
     f = problem.fcr(sol.x)
     checkpoint.save(method="least_squares", z=sol.x, fcr=f, iterations=state["it"], history=history,
-                    evaluations=problem.evaluations, seconds=seconds, finished=True)
-    return FitResult(sol.x, f, "least_squares", problem.evaluations, seconds, state["it"], history, sol.message)
+                    evaluations=problem.evaluations, seconds=seconds, finished=True,
+                    provisional=state["provisional"])
+    return FitResult(sol.x, f, "least_squares", problem.evaluations, seconds, state["it"], history, sol.message,
+                     state["provisional"])
 
 
 def paper_simplex_fit(problem: IdentificationProblem, z0: np.ndarray, max_evaluations: float = 2000.0,

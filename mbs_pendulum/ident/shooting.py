@@ -34,7 +34,7 @@ import numpy as np
 from analytic import IntegrationError, integrate
 
 from ..data import ExperimentSet
-from ..threads import thread_map
+from ..threads import serial_blas, thread_map
 from .ic_window import fit_initial_state, fit_initial_state_rms
 from .parameters import ModelStructure
 from .problem import IdentificationProblem, RunData, drive_shifts, prepare_runs
@@ -102,7 +102,8 @@ class HorizonPlan:
 
 def predictability_horizon(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
                            level_rad2: float, factor: float = ERROR_FACTOR, starts_per_run: int = STARTS_PER_RUN,
-                           min_horizon_s: float = 0.25, jacobian: str = "auto") -> dict:
+                           min_horizon_s: float = 0.25, jacobian: str = "auto",
+                           states: dict[tuple[str, float, float], np.ndarray] | None = None) -> dict:
     """Longest window [s] over which the model, its state fitted to the window, stays at the
     error level — for each run.
 
@@ -112,27 +113,38 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
     shorter window: a continuation that follows a chaotic trajectory as far as it can) and
     the window's RMS angle error is taken. A run keeps a horizon while every one of its
     windows keeps its RMS <= factor x sqrt(level_rad2): a periodic run of a good model goes
-    whole while a chaotic one of the same set stays at a few Lyapunov times.
+    whole while a chaotic one of the same set stays at a few Lyapunov times. A window that a
+    longer horizon leaves unchanged (both clipped at the run's end) is fitted once.
+
+    ``states``: the windows' fitted states [rad, rad/s] by ``window_key`` from an earlier
+    call (the previous stage's model), read as each window's guess in place of the
+    continuation's and updated with this call's fits: between two stages of ``plan_stages``
+    the model moves little, and a window started from its own earlier fit needs neither the
+    growing pre-fits nor most of its iterations.
 
     Returns ``{"per_run": {run name: horizon [s] or None (the whole run)}, "horizon_s": the
     shortest of them (None: every run whole), "tried": [{"horizon_s", "rms_rad" (the
     WINDOW_QUANTILE quantile over the windows of the runs still tested), "runs_within"}],
-    "threshold_rad", "whole_runs"}``.
+    "threshold_rad", "whole_runs", "states": this call's fitted window states by
+    ``window_key``}``.
     """
     threshold = factor * float(np.sqrt(max(level_rad2, 1e-30)))
     offset = structure.sensor_offset(values)
     longest = max(r.duration_s for r in runs)
-    models = [structure.chain_model(values, r.u_t, r.u_full, r.switch_s, r.levels) for r in runs]
+    parts = structure.chain_parts(values)
+    models = [structure.chain_model(values, r.u_t, r.u_full, r.switch_s, r.levels, parts) for r in runs]
     starts = {k: [int(a) for a in np.linspace(0, 0.6 * r.n_samples, starts_per_run, endpoint=False)]
               for k, r in enumerate(runs)}
     guesses = {(k, a): _guess(runs[k], a) for k, aa in starts.items() for a in aa}
     accepted: dict[int, float | None] = {k: None for k in starts}
     open_runs = set(starts)
+    earlier = {} if states is None else dict(states)
+    done: dict[tuple[int, int, int], tuple[np.ndarray, float]] = {}  # (k, a, b): this model's fit
+    fitted: dict[tuple[str, float, float], np.ndarray] = {}
     tried, h = [], min_horizon_s
     while open_runs:
         h_eff = min(h, longest)
         pooled = []
-        fit = fit_state_growing_rms if not tried else fit_initial_state_rms
         windows = [(k, a, int(np.searchsorted(runs[k].t, runs[k].t[a] + h_eff, side="right")))
                    for k in sorted(open_runs) for a in starts[k]]
         windows = [(k, a, b) for k, a, b in windows if b - a >= 8]
@@ -140,7 +152,10 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
         def window_fit(kab: tuple[int, int, int]) -> tuple[np.ndarray, float]:
             k, a, b = kab
             t, psi = runs[k].t[a:b], runs[k].psi[a:b]
-            x0, rms = fit(models[k], t, psi, guesses[(k, a)], offset, h_eff, jacobian=jacobian)
+            prior = earlier.get(window_key(runs[k].name, t))
+            fit = fit_state_growing_rms if not tried and prior is None else fit_initial_state_rms
+            guess = guesses[(k, a)] if prior is None else prior
+            x0, rms = fit(models[k], t, psi, guess, offset, h_eff, jacobian=jacobian)
             if rms is not None:  # the fit's last residual: the window's error at x0
                 return x0, rms
             try:
@@ -149,10 +164,14 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
             except IntegrationError:
                 return x0, float("inf")
 
+        todo = [w for w in windows if w not in done]
+        done.update(zip(todo, thread_map(window_fit, todo)))
         by_run: dict[int, list[float]] = {k: [] for k in open_runs}
-        for (k, a, _), (x0, e) in zip(windows, thread_map(window_fit, windows)):
+        for k, a, b in windows:
+            x0, e = done[(k, a, b)]
             guesses[(k, a)] = x0
             by_run[k].append(e)
+            fitted[window_key(runs[k].name, runs[k].t[a:b])] = x0
         for k in sorted(open_runs):
             run, rms = runs[k], by_run[k]
             pooled += rms
@@ -172,8 +191,15 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
         hk = accepted[k] or min_horizon_s
         per_run[run.name] = None if hk >= run.duration_s else hk
     finite = [v for v in per_run.values() if v is not None]
+    if states is not None:
+        states.update(fitted)
     return {"per_run": per_run, "horizon_s": min(finite) if finite else None, "tried": tried,
-            "threshold_rad": threshold, "whole_runs": not finite}
+            "threshold_rad": threshold, "whole_runs": not finite, "states": fitted}
+
+
+def window_key(run_name: str, t: np.ndarray) -> tuple[str, float, float]:
+    """A window's identity across stages and cuts: its run and its first and last instants [s]."""
+    return run_name, round(float(t[0]), 9), round(float(t[-1]), 9)
 
 
 def horizon_grows(new: dict[str, float | None], old: dict[str, float | None] | None, factor: float = 1.5) -> bool:
@@ -208,19 +234,30 @@ def warm_start(runs: list[RunData], previous, parents: set[str] | None = None) -
 
 
 def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
-                       jacobian: str = "auto") -> None:
+                       jacobian: str = "auto", fitted: dict[tuple[str, float, float], np.ndarray] | None = None
+                       ) -> None:
     """Replace each segment's data estimate of its initial state by the state-only fit of the
     current model to the whole segment (``ic_window.fit_initial_state``), in place.
 
     The joint fit then starts where every segment already follows its data as well as the
     model allows: from the data's cubic estimate, a fast segment (a rotating link, a swing
     through the top) can set off on another branch and cost the shared parameters tens of
-    iterations. A warm start (``warm_start``) is the guess of the continuation."""
+    iterations. A warm start (``warm_start``) is the guess of the continuation.
+
+    ``fitted``: window states [rad, rad/s] by ``window_key`` that this model's horizon test
+    fitted (``predictability_horizon``'s "states"); a segment that one of them covers
+    exactly (the same run, first and last sample: a whole run) takes it as it is."""
     offset = structure.sensor_offset(values)
     n = structure.n
+    fitted = fitted or {}
+
+    parts = structure.chain_parts(values)  # one parameter set for all segments
 
     def segment_fit(run: RunData) -> np.ndarray:
-        model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
+        known = fitted.get(window_key(run.parent, run.t))
+        if known is not None:
+            return known
+        model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels, parts)
         return fit_state_growing(model, run.t, run.psi, run.x0, offset, run.duration_s, jacobian)
 
     for run, x in zip(runs, thread_map(segment_fit, runs)):
@@ -265,10 +302,22 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
                 max_stages: int = 3, say: Callable[[str], None] | None = None, jacobian: str = "auto"):
     """Fit ``structure`` by continuation in the horizon (see the module docstring).
 
-    ``fit(structure, runs)`` returns an ``IdentificationResult``; the structure passed on
-    carries the previous stage's values. ``jacobian`` ("auto" or "fd") is the one the
-    state-only window fits use (``ic_window.fit_initial_state``); ``fit`` sets its own. ``horizon_s`` given: one stage at that horizon.
-    Returns (result, runs of the last stage, HorizonPlan)."""
+    ``fit(structure, runs, **options)`` returns an ``IdentificationResult``; the structure
+    passed on carries the previous stage's values; ``options`` (for ``fitting.fit_structure``)
+    are ``continuation=True`` for a stage that another may follow (its fit may stop at a
+    looser test, ``fit.provisional``), and ``z0`` and ``prior_fcr`` for the polish: a
+    provisional fit that is kept is continued from its result to the caller's own test.
+    ``jacobian`` ("auto" or "fd") is the one the state-only window fits use
+    (``ic_window.fit_initial_state``); ``fit`` sets its own. ``horizon_s`` given: one stage
+    at that horizon. Returns (result, runs of the last stage, HorizonPlan)."""
+    with serial_blas():  # one level of parallelism: the window fits' threads (``threads.serial_blas``)
+        return _plan_stages(structure, data, names, sample_rate_hz, floor_rad2, fit, horizon_s, drive_timing,
+                            min_horizon_s, max_stages, say, jacobian)
+
+
+def _plan_stages(structure, data, names, sample_rate_hz, floor_rad2, fit, horizon_s, drive_timing, min_horizon_s,
+                 max_stages, say, jacobian):
+    """``plan_stages``' body (its arguments as given)."""
     say = say or (lambda s: None)
     whole = prepare_runs(data, sample_rate_hz, names, drive_timing)
     longest = max(r.duration_s for r in whole)
@@ -291,9 +340,11 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
     h_prev: dict[str, float | None] | None = None
     res = None
     level = floor_rad2
+    base_shifts = dict(plan.shifts)  # the drive shifts res's runs were cut with
+    window_states: dict[tuple[str, float, float], np.ndarray] = {}  # the horizon test's fits, stage to stage
     for stage in range(max_stages):
         pred = predictability_horizon(structure, values, whole, level, min_horizon_s=min_horizon_s,
-                                      jacobian=jacobian)
+                                      jacobian=jacobian, states=window_states)
         stage_h = pred["per_run"]
         plan.stages.append({"error_level_rad": float(np.sqrt(level)), "threshold_rad": pred["threshold_rad"],
                             "tried": pred["tried"], "horizon_s": pred["horizon_s"], "per_run_s": stage_h})
@@ -304,7 +355,7 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
         runs = prepare_runs(data, sample_rate_hz, names, drive_timing, stage_h, plan.shifts)
         if res is not None:
             warm_start(runs, res)
-        fit_segment_states(structure, values, runs, jacobian)
+        fit_segment_states(structure, values, runs, jacobian, pred["states"])
         if res is not None:
             # every segment, its state fitted, at the shorter stage's parameters: a run that the
             # longer horizon makes worse (a chaotic run can pass the window test and still lose
@@ -327,7 +378,8 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
                     if r.parent not in worse:
                         r.x0 = fitted_states[_segment_key(r)]
                 warm_start(runs, res, worse)
-        new = fit(structure, runs)
+        continuation = stage < max_stages - 1
+        new = fit(structure, runs, continuation=True) if continuation else fit(structure, runs)
         if res is not None and new.fcr > GROWTH_TOLERANCE * max(res.fcr, floor_rad2):
             worst = _worst_parents(new)
             plan.stages[-1]["rejected_fcr"] = new.fcr
@@ -340,15 +392,24 @@ def plan_stages(structure: ModelStructure, data: ExperimentSet, names: list[str]
         structure = res.structure
         values = res.values
         level = max(floor_rad2, res.fcr)
-        fitted = drive_shifts(res.problem, res.x0s)
-        plan.shifts = {k: plan.shifts.get(k, 0.0) + v for k, v in fitted.items()}
+        base_shifts = dict(plan.shifts)
+        plan.shifts = _add_shifts(base_shifts, drive_shifts(res.problem, res.x0s))
         whole = prepare_runs(data, sample_rate_hz, names, drive_timing, None, plan.shifts)
         finite = [v for v in stage_h.values() if v is not None]
         plan.horizon_s, plan.per_run_s = (min(finite) if finite else None), dict(stage_h)
         if not finite:
             break
         h_prev = stage_h
+    if res.fit.provisional:  # the kept fit stopped at a continuation stage's test: on to the caller's own
+        say("  continuing the kept stage's fit to its stopping test")
+        res = fit(res.structure, res.problem.runs, z0=res.fit.z, prior_fcr=[h["fcr"] for h in res.fit.history])
+        plan.shifts = _add_shifts(base_shifts, drive_shifts(res.problem, res.x0s))
     return res, res.problem.runs, plan  # the runs the kept fit was made on
+
+
+def _add_shifts(base: dict[str, np.ndarray], fitted: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The drive shifts [s] of each run after a fit on runs cut with ``base``: base + fitted."""
+    return {k: base.get(k, 0.0) + v for k, v in fitted.items()}
 
 
 def _worst_parents(res, count: int = 3) -> dict[str, float]:

@@ -85,8 +85,9 @@ def test_identify_resumes_to_the_uninterrupted_report(sig: signal.Signals, cut: 
     assert q.returncode == 0, err
     for name, data in stored.items():  # replayed, not fitted again
         assert (fits / name).read_bytes() == data
-    if cut == "after-fit":
-        assert "fit replayed from" in err and "iteration " not in err, err  # no progress line
+    if cut == "after-fit":  # stage 1's fit replayed: no progress line until a kept provisional fit is continued
+        before = err.split("continuing the kept stage's fit")[0]
+        assert "fit replayed from" in before and "iteration " not in before, err
     else:
         assert "iteration    1 " in err and "fit replayed" not in err, err  # redone from its start
     a, b = (json.loads((d / "report.json").read_text()) for d in (whole, out))
