@@ -31,8 +31,10 @@ Progress = Callable[[dict], None]
 #: an intermediate stage of a continuation (``shooting.plan_stages``: another fit starts from
 #: its result) stops when this many iterations together lower F_cr by less than this
 #: (relative), marked provisional; a provisional fit that is kept is continued to the
-#: caller's own test
-CONTINUATION_STALL = (1e-3, 2)
+#: caller's own test. One iteration below 0.1 %: the next stage's horizon test sees no
+#: difference, and on bench_identify (1e-3, 2) cost a Jacobian more in each of the first two
+#: stages for a final F_cr lower by 3e-6 (relative), within the strict test's 1e-5
+CONTINUATION_STALL = (1e-3, 1)
 
 
 @dataclass
