@@ -62,7 +62,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         files.append(plot_angles(result, out / "angles.png"))
         files.append(plot_phase(result, out / "phase.png"))
     span = result.t[-1] - result.t[0]
-    compile_note = " (first run: includes compiling the numba kernels)" if args.cold_cache else ""
+    compile_note = " (includes compiling the numba kernels, cached afterwards)" if args.compiled() else ""
     print(f"{cfg.name}: {cfg.n_links} links, {span:g} s simulated with {result.backend} in "
           f"{result.wall_s:.3f} s ({span / max(result.wall_s, 1e-12):.3g}x real time){compile_note}")
     if result.events is not None:
@@ -242,10 +242,11 @@ def _run(args: argparse.Namespace) -> int:
     from .progress import compile_notice, enable_bars
 
     enable_bars(not getattr(args, "quiet", False))
-    args.cold_cache = compile_notice(not getattr(args, "quiet", False))
     helper = precompile.start(args)  # a first run: the leaf kernels compile in a second process
     try:
         try:
+            # after the helper's start: the listener imports numba (~0.3 s), the helper not yet
+            args.compiled = compile_notice(not getattr(args, "quiet", False))
             from .threads import thread_count
 
             thread_count()  # a bad MBS_PENDULUM_THREADS is named before any work starts

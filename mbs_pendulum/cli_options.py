@@ -15,7 +15,7 @@ from typing import Any, Callable, NoReturn
 #: options that do not change a run's result (left out of its identity)
 VOLATILE = frozenset({"func", "out", "resume", "overwrite", "quiet", "json", "workers", "scheduler", "no_plots",
                       "command",
-                      "cold_cache", "prepared_out"})
+                      "compiled", "prepared_out"})
 
 
 class OneLineParser(argparse.ArgumentParser):

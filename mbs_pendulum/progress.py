@@ -7,8 +7,8 @@
 * ``time_bar(t0, t_end, desc, enabled)``: a bar of the simulated time out of the run's
   span with an ETA, fed by a callback ``report(t)`` that the engine calls as it goes
   (Exudyn's pre-step user function; redrawn at most every ``every_s``);
-* ``compile_notice()``: one line while numba compiles the kernels on a first run (a
-  kernel module without a cache index newer than its source: a cold cache).
+* ``compile_notice()``: one line on stderr when numba starts compiling (its compile
+  events: a kernel loaded from the cache raises none).
 """
 
 from __future__ import annotations
@@ -132,34 +132,30 @@ def time_bar(t0: float, t_end: float, desc: str, enabled: bool = True,
         b.close()
 
 
-def cold_kernel_cache() -> bool:
-    """True when ``analytic`` has no numba cache index, or a module's newest index is older
-    than its source (numba will compile on import: ~40-80 s)."""
-    import importlib.util
-
-    spec = importlib.util.find_spec("analytic")
-    if spec is None or not spec.submodule_search_locations:
-        return False
-    cache = Path(list(spec.submodule_search_locations)[0]) / "__pycache__"
-    index = list(cache.glob("*.nbi")) if cache.is_dir() else []
-    if not index:
-        return True
-    by_module: dict[str, float] = {}
-    for p in index:
-        stem = p.name.split(".", 1)[0]
-        by_module[stem] = max(by_module.get(stem, 0.0), p.stat().st_mtime)
-    for stem, newest in by_module.items():
-        src = cache.parent / f"{stem}.py"
-        if src.is_file() and src.stat().st_mtime > newest:
-            return True  # edited since it was compiled
-    return False
+#: the notice, printed once per process at numba's first compile
+COMPILE_NOTICE = "mbs-pendulum: compiling the numba kernels this command uses (10-20 s, once: cached afterwards)..."
 
 
-def compile_notice(enabled: bool = True) -> bool:
-    """Print one line on stderr (a terminal) when the kernels are about to be compiled;
-    returns whether the cache was cold."""
-    cold = cold_kernel_cache()
-    if cold and enabled and sys.stderr.isatty():
-        print("mbs-pendulum: first run: compiling the numba kernels this command uses (10-20 s, once)...",
-              file=sys.stderr, flush=True)
-    return cold
+def compile_notice(enabled: bool = True) -> Callable[[], bool]:
+    """Listen to numba's compile events: at the start of this process's first compilation
+    print one line on stderr (a terminal, ``enabled``). A kernel loaded from numba's cache
+    raises no event, so the line appears exactly when the command compiles: on a first run,
+    and on the first run of a path (limiters, the variational flow, sensitivities) whose
+    kernels another command's run did not compile. Returns a function telling whether
+    anything has compiled since (``simulate`` says its time includes the compilation)."""
+    from numba.core import event
+
+    state = {"compiled": False}
+
+    class _FirstCompile(event.Listener):
+        def on_start(self, ev: event.Event) -> None:
+            if not state["compiled"]:
+                state["compiled"] = True
+                if enabled and sys.stderr.isatty():
+                    print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+
+        def on_end(self, ev: event.Event) -> None:
+            pass
+
+    event.register("numba:compile", _FirstCompile())
+    return lambda: state["compiled"]

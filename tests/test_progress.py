@@ -1,9 +1,10 @@
-"""Progress: bars only on a terminal and without --quiet; a cold numba cache is recognised."""
+"""Progress: bars only on a terminal and without --quiet; one line when numba compiles."""
 
 from __future__ import annotations
 
 import os
-import types
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -24,21 +25,32 @@ def test_no_bars_off_a_terminal_or_when_quiet(monkeypatch, capsys: pytest.Captur
         progress.enable_bars(True)
 
 
-def _fake_analytic(root: Path, monkeypatch) -> tuple[Path, Path]:
-    pkg = root / "analytic"
-    (pkg / "__pycache__").mkdir(parents=True)
-    src = pkg / "dop853.py"
-    src.write_text("import numba\n@numba.njit(cache=True)\ndef f(x):\n    return x\n")
-    spec = types.SimpleNamespace(submodule_search_locations=[str(pkg)])
-    monkeypatch.setattr("importlib.util.find_spec", lambda name: spec)
-    return src, pkg / "__pycache__" / "dop853.f-2.py311.nbi"
+def test_compile_notice_once_when_numba_compiles(monkeypatch, capsys: pytest.CaptureFixture[str]) -> None:
+    import numba
+    from numba.core import event
+
+    monkeypatch.setattr(progress.sys.stderr, "isatty", lambda: True, raising=False)
+    before = list(event._registered["numba:compile"])
+    compiled = progress.compile_notice()
+    listeners = [("numba:compile", x) for x in event._registered["numba:compile"] if x not in before]
+    try:
+        assert not compiled()
+        twice = numba.njit(lambda x: 2 * x)
+        assert twice(3) == 6 and compiled()
+        assert numba.njit(lambda x: x + 1)(1) == 2  # a second compile: no second line
+        assert twice(4) == 8
+    finally:
+        for kind, lsn in listeners:
+            event.unregister(kind, lsn)
+    assert capsys.readouterr().err.splitlines() == [progress.COMPILE_NOTICE]
 
 
-def test_cold_cache_detection(tmp_path: Path, monkeypatch) -> None:
-    src, index = _fake_analytic(tmp_path, monkeypatch)
-    assert progress.cold_kernel_cache()  # no index at all
-    index.write_bytes(b"x")
-    os.utime(src, (1e9, 1e9))
-    assert not progress.cold_kernel_cache()  # compiled after the source was written
-    os.utime(src, (4e9, 4e9))
-    assert progress.cold_kernel_cache()  # the source was edited since
+def test_a_kernel_loaded_from_the_cache_is_no_compile(tmp_path: Path) -> None:
+    """The second process loads the kernel from numba's cache: no compile event, no notice."""
+    (tmp_path / "cached_kernel.py").write_text("import numba\n\n@numba.njit(cache=True)\ndef f(x):\n    return x + 1\n")
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); from mbs_pendulum import progress; "
+            "c = progress.compile_notice(); import cached_kernel; cached_kernel.f(1); print(c())")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    runs = [subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, env=env,
+                           check=True).stdout.split() for _ in range(2)]
+    assert runs == [["True"], ["False"]]
