@@ -152,7 +152,9 @@ def compile_notice(enabled: bool = True) -> Callable[[], bool]:
             if not state["compiled"]:
                 state["compiled"] = True
                 if enabled and sys.stderr.isatty():
-                    print(COMPILE_NOTICE, file=sys.stderr, flush=True)
+                    from tqdm import tqdm
+
+                    tqdm.write(COMPILE_NOTICE, file=sys.stderr)  # above a bar already drawn
 
         def on_end(self, ev: event.Event) -> None:
             pass
