@@ -245,8 +245,10 @@ def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs
     iterations. A warm start (``warm_start``) is the guess of the continuation.
 
     ``fitted``: window states [rad, rad/s] by ``window_key`` that this model's horizon test
-    fitted (``predictability_horizon``'s "states"); a segment that one of them covers
-    exactly (the same run, first and last sample: a whole run) takes it as it is."""
+    fitted (``predictability_horizon``'s "states"; ``plan_stages`` tests whole runs with the
+    drive shifts it cuts the segments with, so the window and the segment share their drive);
+    a segment that one of them covers exactly (the same run, first and last sample: a whole
+    run) takes it as it is."""
     offset = structure.sensor_offset(values)
     n = structure.n
     fitted = fitted or {}
