@@ -245,12 +245,12 @@ def _run(args: argparse.Namespace) -> int:
     helper = precompile.start(args)  # a first run: the leaf kernels compile in a second process
     try:
         try:
-            # after the helper's start: the listener imports numba (~0.3 s), the helper not yet
-            args.compiled = compile_notice(not getattr(args, "quiet", False))
             from .threads import thread_count
 
             thread_count()  # a bad MBS_PENDULUM_THREADS is named before any work starts
-            rc = int(args.func(args))
+            # after the helper's start: the listener imports numba (~0.3 s), the helper not yet
+            with compile_notice(not getattr(args, "quiet", False)) as args.compiled:
+                rc = int(args.func(args))
             if rc == 0 and getattr(args, "prepared_out", None) is not None:
                 from .run_folder import finish
 

@@ -136,13 +136,16 @@ def time_bar(t0: float, t_end: float, desc: str, enabled: bool = True,
 COMPILE_NOTICE = "mbs-pendulum: compiling the numba kernels this command uses (10-20 s, once: cached afterwards)..."
 
 
-def compile_notice(enabled: bool = True) -> Callable[[], bool]:
-    """Listen to numba's compile events: at the start of this process's first compilation
-    print one line on stderr (a terminal, ``enabled``). A kernel loaded from numba's cache
-    raises no event, so the line appears exactly when the command compiles: on a first run,
-    and on the first run of a path (limiters, the variational flow, sensitivities) whose
-    kernels another command's run did not compile. Returns a function telling whether
-    anything has compiled since (``simulate`` says its time includes the compilation)."""
+@contextmanager
+def compile_notice(enabled: bool = True) -> Iterator[Callable[[], bool]]:
+    """Listen to numba's compile events inside the block: at the start of the block's first
+    compilation print one line on stderr (a terminal, ``enabled``). A kernel loaded from
+    numba's cache raises no event, so the line appears exactly when the command compiles: on
+    a first run, and on the first run of a path (limiters, the variational flow,
+    sensitivities) whose kernels another command's run did not compile. Yields a function
+    telling whether anything has compiled since (``simulate`` says its time includes the
+    compilation); the listener is removed at the block's end (a process running commands
+    one after another, as the tests do, gets one line per command)."""
     from numba.core import event
 
     state = {"compiled": False}
@@ -159,5 +162,9 @@ def compile_notice(enabled: bool = True) -> Callable[[], bool]:
         def on_end(self, ev: event.Event) -> None:
             pass
 
-    event.register("numba:compile", _FirstCompile())
-    return lambda: state["compiled"]
+    listener = _FirstCompile()
+    event.register("numba:compile", listener)
+    try:
+        yield lambda: state["compiled"]
+    finally:
+        event.unregister("numba:compile", listener)
