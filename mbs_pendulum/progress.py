@@ -132,7 +132,7 @@ def time_bar(t0: float, t_end: float, desc: str, enabled: bool = True,
         b.close()
 
 
-#: the notice, printed once per process at numba's first compile
+#: the notice, printed at the first compile inside a ``compile_notice`` block (one per command)
 COMPILE_NOTICE = "mbs-pendulum: compiling the numba kernels this command uses (10-20 s, once: cached afterwards)..."
 
 
