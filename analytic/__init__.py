@@ -5,7 +5,11 @@ Modules: ``chain`` (parameters, mass matrix, velocity terms, gravity, energy),
 (right-hand side and analytic Jacobian) and ``integrate`` (compiled DOP853 reference).
 """
 
-from .chain import (
+from .cache_guard import clear_stale as _clear_stale
+
+_clear_stale()  # before anything compiled is loaded from numba's cache (cache_guard)
+
+from .chain import (  # noqa: E402
     LumpedChain,
     PhysicalChain,
     RealisabilityError,
@@ -20,10 +24,10 @@ from .chain import (
     potential_energy,
     velocity_matrix,
 )
-from .dynamics import ChainModel, chain_jacobian, chain_rhs
-from .forcing import Forcing, NoForcing, RecordedForcing, SineForcing, SquareWave, SwitchedForcing
-from .integrate import IntegrationError, Trajectory, integrate
-from .resistance import JointResistance, dissipated_power, resistance_torque
+from .dynamics import ChainModel, chain_jacobian, chain_rhs  # noqa: E402
+from .forcing import Forcing, NoForcing, RecordedForcing, SineForcing, SquareWave, SwitchedForcing  # noqa: E402
+from .integrate import IntegrationError, Trajectory, integrate  # noqa: E402
+from .resistance import JointResistance, dissipated_power, resistance_torque  # noqa: E402
 
 __all__ = [
     "ChainModel", "Forcing", "IntegrationError", "JointResistance", "LumpedChain", "NoForcing",
