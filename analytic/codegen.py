@@ -364,12 +364,13 @@ def main() -> None:
     MODULE_PATH.write_text(module_source())
     codegen_dop853.main()
     codegen_sensitivity.main()
-    # numba checks only a cached function's own file: drop the compiled caches of the
-    # project so callers of the kernels (integrator, variational equations) are recompiled
-    root = MODULE_PATH.parent.parent
-    stale = [f for pkg in ("analytic", "mbs_pendulum") for f in (root / pkg).rglob("__pycache__/*.nb[ic]")]
-    for f in stale:
-        f.unlink()
+    # numba checks only a cached function's own file: drop the compiled caches made from
+    # other sources, so callers of the kernels (integrator, variational equations) recompile
+    try:
+        from .cache_guard import clear_stale
+    except ImportError:  # run as a script
+        from cache_guard import clear_stale  # type: ignore[no-redef]
+    stale = clear_stale()
     print(f"wrote {EFFECT_MODULE_PATH}, {MODULE_PATH}, {codegen_dop853.MODULE_PATH} and "
           f"{codegen_sensitivity.MODULE_PATH}; removed {len(stale)} cached numba files")
 
