@@ -13,9 +13,9 @@ project's packages (``PACKAGES``) that mentions numba. Each cache directory of t
 packages holds a stamp of the hash (``STAMP``). Where the stamp is missing or differs, the
 directory's numba index and data files (``*.nbi``, ``*.nbc``) are removed and the stamp is
 written, so that the next calls compile once and cache again. Editing a file without numba
-(the command line, the plots) keeps the caches. The hash covers the contents (~2 ms for the
-project's ~40 such files), not the times: a checkout that restores the same files clears
-nothing.
+(the command line, the plots) keeps the caches. The hash covers the contents, not the times:
+a checkout that restores the same files clears nothing. It costs ~6 ms per import (reading
+the 164 source files to find the 32 that mention numba, measured on this checkout).
 
 Cache directories, as numba's locators choose them: ``__pycache__`` beside the sources;
 ``$NUMBA_CACHE_DIR/<dir>_<sha1 of the dir's path>`` where that variable is set; numba's

@@ -356,9 +356,11 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
 def main() -> None:
     try:
         from . import codegen_dop853, codegen_sensitivity
+        from .cache_guard import clear_stale
     except ImportError:  # run as a script (python analytic/codegen.py)
         import codegen_dop853  # type: ignore[no-redef]
         import codegen_sensitivity  # type: ignore[no-redef]
+        from cache_guard import clear_stale  # type: ignore[no-redef]
 
     EFFECT_MODULE_PATH.write_text(effect_module_source())
     MODULE_PATH.write_text(module_source())
@@ -366,10 +368,6 @@ def main() -> None:
     codegen_sensitivity.main()
     # numba checks only a cached function's own file: drop the compiled caches made from
     # other sources, so callers of the kernels (integrator, variational equations) recompile
-    try:
-        from .cache_guard import clear_stale
-    except ImportError:  # run as a script
-        from cache_guard import clear_stale  # type: ignore[no-redef]
     stale = clear_stale()
     print(f"wrote {EFFECT_MODULE_PATH}, {MODULE_PATH}, {codegen_dop853.MODULE_PATH} and "
           f"{codegen_sensitivity.MODULE_PATH}; removed {len(stale)} cached numba files")
