@@ -22,8 +22,17 @@ torque with a unit coefficient. A missing term sum theta_kj g_kj ~ -r is sought 
    *inclusion* is the share of resamples that select it (stability selection);
 3. a term is proposed if its inclusion is >= ``min_inclusion`` and it explains at least
    ``min_explained`` of the weighted residual sum of squares (its drop when the term is
-   removed from the least-squares fit of the selected set); proposals are ranked by that
-   share, the coefficient of the least-squares fit is its start.
+   removed from the least-squares fit of the selected set) *more than it explains on the
+   model's own motion*: the fitted model is simulated from each run's initial state over the
+   run's times and drive, and that motion goes through the same weak form, weighting and
+   projection (``null_shares``), with white noise of the data's own spread added. The weak
+   residual of a model's exact motion plus white noise is not white: the weak form's
+   products of filtered angles and velocities (psi_dot^2 in the Coriolis terms) turn the
+   noise's variance into a torque that follows the motion, and a dictionary term can explain
+   a few per cent of it. On clean free runs of C1 from +-2.5 rad (2e-4 rad noise, seed 11 of
+   the test) 'joint 1: sin(2 psi_1)' explained 2.3 % of the data's residual, and 2.5 % on
+   the model's own motion with noise (0.04 % without). Proposals are ranked by the share on
+   the data; the coefficient of the least-squares fit is the term's start.
 
 Each proposal is then an effect of the registry: close-loop re-fits it in the full
 output-error model and keeps it only if it lowers F_cr and the held-out error
@@ -33,9 +42,11 @@ output-error model and keeps it only if it lowers F_cr and the held-out error
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from analytic import IntegrationError, integrate
 
 from ..effects import REGISTRY
 from ..effects.dictionary import DictionaryTerm
@@ -68,6 +79,8 @@ class Candidate:
     coefficient_nm: float = 0.0
     inclusion: float = 0.0
     explained: float = 0.0
+    #: the share it explains on the fitted model's own simulated motion (``null_shares``)
+    explained_null: float = 0.0
     proposed: bool = False
     reason: str = ""
 
@@ -80,7 +93,8 @@ class Candidate:
 
     def to_json(self) -> dict:
         return {**self.term.to_json(), "expression": self.expression(), "coefficient_nm": self.coefficient_nm,
-                "inclusion": self.inclusion, "explained_share": self.explained, "proposed": self.proposed,
+                "inclusion": self.inclusion, "explained_share": self.explained,
+                "explained_share_null": self.explained_null, "proposed": self.proposed,
                 "reason": self.reason}
 
 
@@ -169,18 +183,20 @@ def _rss(Theta: np.ndarray, y: np.ndarray, cols: np.ndarray) -> tuple[float, np.
     return float(r @ r), coef
 
 
-def discover(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
-             exclude: list[EffectTerm] = (), settings: DiscoverySettings | None = None) -> DiscoveryResult:
-    """Sparse regression of the weak-form residual on the dictionary (module docstring)."""
-    st = settings or DiscoverySettings()
-    n = structure.n
-    terms = dictionary_terms(n, list(exclude) + list(structure.terms))
-    y, Theta, Phi = weak_regression(structure, values, runs, terms, st)
-    # weight the rows of link i by 1 / sigma_i (robust), the columns to unit norm
+def link_spread(y: np.ndarray, n: int) -> np.ndarray:
+    """sigma_i: the robust spread (1.4826 MAD) of link i's weak residual [N m s]."""
     Y = y.reshape(-1, n)
     sigma = 1.4826 * np.median(np.abs(Y - np.median(Y, axis=0)), axis=0)
-    sigma = np.where(sigma > 0, sigma, max(float(np.max(sigma)), 1e-12))
-    w = np.tile(1.0 / sigma, Y.shape[0])
+    return np.where(sigma > 0, sigma, max(float(np.max(sigma)), 1e-12))
+
+
+def weighted_projection(y: np.ndarray, Theta: np.ndarray, Phi: np.ndarray, n: int,
+                        sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(yw, Tn, norm, live): the rows of link i weighted by 1 / sigma_i [1 / (N m s)], the
+    span of the base model's linear parameters projected out of the residual and the
+    columns, the columns then scaled to unit norm (``norm``: their norms before; ``live``:
+    columns left with more than 1e-3 of their norm)."""
+    w = np.tile(1.0 / sigma, y.size // n)
     yw, Tw = y * w, Theta * w[:, None]
     # what the base model's own parameters can absorb is no discovery: project it out
     # (B_1, the first column, stays fixed: the left-hand side is linear in the parameters, so
@@ -191,11 +207,88 @@ def discover(structure: ModelStructure, values: dict[str, float], runs: list[Run
     Tw = Tw - Q @ (Q.T @ Tw)
     norm = np.linalg.norm(Tw, axis=0)
     live = norm > 1e-3 * np.maximum(raw, 1e-300)
-    Tn = np.where(live, Tw / np.where(live, norm, 1.0), 0.0)
+    return yw, np.where(live, Tw / np.where(live, norm, 1.0), 0.0), norm, live
+
+
+def _share(Tn: np.ndarray, yw: np.ndarray, stable: np.ndarray, k: int, rss_all: float, rss0: float) -> float:
+    """The share of the weighted residual sum of squares rss0 that term k explains: the rise
+    of the least-squares fit's RSS over the stable set when k is left out."""
+    without = stable.copy()
+    without[k] = False
+    rss_k, _ = _rss(Tn, yw, without)
+    return float((rss_k - rss_all) / max(rss0, 1e-300))
+
+
+def noise_spread(psi: np.ndarray) -> np.ndarray:
+    """Each link's angle noise [rad] from the samples' fourth differences,
+
+        sigma_i = 1.4826 MAD(d4 psi_i) / sqrt(70)
+
+    (d4 = (1, -4, 6, -4, 1): white noise of spread sigma gives d4 a spread of sqrt(70) sigma;
+    a motion's own fourth difference, ~psi^(4) dt^4, adds little: on clean free runs of C1
+    at 200 Hz this estimate is 4e-7 to 6e-5 rad, against 2e-4 rad of added noise)."""
+    d4 = np.diff(psi, 4, axis=0)
+    if d4.shape[0] == 0:
+        return np.zeros(psi.shape[1])
+    return 1.4826 * np.median(np.abs(d4 - np.median(d4, axis=0)), axis=0) / np.sqrt(70.0)
+
+
+def model_motion(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
+                 seed: int = 0) -> list[RunData]:
+    """The runs as the fitted model moves them: simulated from each run's initial state (its
+    ``x0``, the sensor offsets taken off the angles) over its times and drive, the offsets put
+    back, and white noise of each run's own spread (``noise_spread``) added: the noise is not
+    neutral, the weak form's products of filtered angles and velocities (psi_dot^2 in the
+    Coriolis terms) turn its variance into a torque that follows the motion. A run the model
+    cannot integrate is left out."""
+    offset = structure.sensor_offset(values)
+    rng = np.random.default_rng(seed)
+    out = []
+    for run in runs:
+        model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
+        x0 = np.array(run.x0, dtype=float)
+        x0[:structure.n] -= offset
+        try:
+            psi = integrate(model, x0, run.t, rtol=1e-10, atol=1e-12).psi
+        except (IntegrationError, ValueError):
+            continue
+        noise = rng.normal(0.0, 1.0, psi.shape) * noise_spread(run.psi)
+        out.append(replace(run, psi=psi + offset + noise))
+    return out
+
+
+def null_shares(structure: ModelStructure, values: dict[str, float], runs: list[RunData], terms: list[EffectTerm],
+                stable: np.ndarray, sigma: np.ndarray, rss0: float, st: "DiscoverySettings") -> np.ndarray | None:
+    """Each stable term's share on the model's own motion (``model_motion``, through the same
+    weak form and projection, rows weighted by the data's sigma): the drop in the RSS of the
+    stable set's fit when the term is left out, over the data's weighted RSS ``rss0``. It is
+    what the processing alone makes the term explain, in the data's units. 0 for the terms
+    not stable; None when no run could be simulated."""
+    sim = model_motion(structure, values, runs, st.seed)
+    if not sim:
+        return None
+    try:
+        y, Theta, Phi = weak_regression(structure, values, sim, terms, st)
+    except ValueError:
+        return None
+    yw, Tn, _, _ = weighted_projection(y, Theta, Phi, structure.n, sigma)
+    rss_all, _ = _rss(Tn, yw, stable)
+    return np.array([_share(Tn, yw, stable, k, rss_all, rss0) if stable[k] else 0.0 for k in range(len(terms))])
+
+
+def discover(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
+             exclude: list[EffectTerm] = (), settings: DiscoverySettings | None = None) -> DiscoveryResult:
+    """Sparse regression of the weak-form residual on the dictionary (module docstring)."""
+    st = settings or DiscoverySettings()
+    n = structure.n
+    terms = dictionary_terms(n, list(exclude) + list(structure.terms))
+    y, Theta, Phi = weak_regression(structure, values, runs, terms, st)
+    sigma = link_spread(y, n)
+    yw, Tn, norm, live = weighted_projection(y, Theta, Phi, n, sigma)
+    n_s = yw.size // n
     chosen = _select(Tn, yw)
     # stability: moving-block bootstrap over samples (rows come in groups of n links)
     rng = np.random.default_rng(st.seed)
-    n_s = Y.shape[0]
     block = max(int(round(st.block_s / st.window_s)), 1)  # one row block per window
     hits = np.zeros(len(terms))
     for _ in range(st.n_bootstrap):
@@ -219,20 +312,31 @@ def discover(structure: ModelStructure, values: dict[str, float], runs: list[Run
             c.reason = (f"selected in {100 * inclusion[k]:.0f} % of {st.n_bootstrap} bootstrap fits "
                         f"(< {100 * st.min_inclusion:.0f} %)" + ("" if chosen[k] else "; not selected on all data"))
         else:
-            without = stable.copy()
-            without[k] = False
-            rss_k, _ = _rss(Tn, yw, without)
-            c.explained = float((rss_k - rss_all) / max(rss0, 1e-300))
+            c.explained = _share(Tn, yw, stable, k, rss_all, rss0)
             if c.explained < st.min_explained:
                 c.reason = f"explains {100 * c.explained:.1f} % of the torque residual (< {100 * st.min_explained:.0f} %)"
             else:
                 c.proposed = True
                 c.reason = "proposed"
         cands.append(c)
+    notes = []
+    if any(c.proposed for c in cands):
+        null = null_shares(structure, values, runs, terms, stable, sigma, rss0, st)
+        if null is None:
+            notes.append("no run could be simulated for the model's own motion: shares not compared with it")
+        for k, c in enumerate(cands):
+            if c.proposed and null is not None:
+                c.explained_null = float(null[k])
+                if c.explained - c.explained_null < st.min_explained:
+                    c.proposed = False
+                    c.reason = (f"explains {100 * c.explained:.1f} % of the torque residual, "
+                                f"{100 * c.explained_null:.1f} % on the model's own motion "
+                                f"(the excess < {100 * st.min_explained:.0f} %)")
     ranked = sorted([c for c in cands if c.proposed], key=lambda c: -c.explained)
     for c in ranked[st.max_proposals:]:
         c.proposed = False
         c.reason = f"ranked below the first {st.max_proposals} proposals"
-    notes = [f"{len(terms)} dictionary terms, {n_s} windows of {st.window_s:g} s (weak form), "
-             f"{int(stable.sum())} stable; residual explained by them {100 * (1 - rss_all / max(rss0, 1e-300)):.1f} %"]
+    notes.insert(0, f"{len(terms)} dictionary terms, {n_s} windows of {st.window_s:g} s (weak form), "
+                    f"{int(stable.sum())} stable; residual explained by them "
+                    f"{100 * (1 - rss_all / max(rss0, 1e-300)):.1f} %")
     return DiscoveryResult(cands, int(n_s), rss0, notes)

@@ -27,8 +27,11 @@ def free_runs(model, seed: int, n_runs: int = 2, duration_s: float = 30.0, rate_
 
 
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
-@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("seed", [1, 2, 3, 11])
 def test_clean_data_propose_nothing(seed: int) -> None:
+    """Seed 11: 'joint 1: sin(2 phi1)' explains 2.3 % (> min_explained) of the residual of
+    clean data, selected in 80 % of the resamples; it explains as much on the model's own
+    motion with noise of the data's spread, so it is not proposed (it was before that check)."""
     cfg = load_config("c1")
     structure = ModelStructure.from_model(cfg.model, True, None)
     res = discover(structure, structure.values(), free_runs(cfg.model, seed))
@@ -36,7 +39,22 @@ def test_clean_data_propose_nothing(seed: int) -> None:
     assert len(res.candidates) == len(dictionary_terms(3)) == 42
     assert all(c.reason for c in res.candidates)
     doc = res.to_json()
-    assert {"expression", "inclusion", "explained_share", "proposed", "reason"} <= set(doc["candidates"][0])
+    assert {"expression", "inclusion", "explained_share", "explained_share_null", "proposed",
+            "reason"} <= set(doc["candidates"][0])
+
+
+def test_noise_spread_reads_white_noise_off_a_swing() -> None:
+    """The fourth-difference estimate recovers the spread of white noise added to a large
+    swing of C1 (200 Hz) to within 5 %, and a noise-free swing reads far below it."""
+    from mbs_pendulum.ident.discovery import noise_spread
+
+    cfg = load_config("c1")
+    t = np.arange(0.0, 20.0, 1.0 / 200.0)
+    clean = integrate(cfg.model, np.array([2.0, -1.5, 1.0, 0.0, 0.0, 0.0]), t, rtol=1e-10, atol=1e-12).psi
+    sigma = np.array([1e-4, 3e-4, 1e-3])
+    noisy = clean + np.random.default_rng(5).normal(0.0, 1.0, clean.shape) * sigma
+    assert np.all(np.abs(noise_spread(noisy) / sigma - 1.0) < 0.05), noise_spread(noisy)
+    assert np.all(noise_spread(clean) < 0.3 * sigma[0])
 
 
 def _rig_folder(tmp, **design):
