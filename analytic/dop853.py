@@ -143,13 +143,21 @@ def start_step(y, f0, f1, h_, d1, rtol, atol):
 
 
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
-def step_factor(err):
-    """The next step size over this one: 0.9 err^(-1/8), clipped to [0.2, 10]."""
+def step_factor(err, rejected):
+    """The next step size over this one: 0.9 err^(-1/8), clipped to [0.2, 10]; at most 1 for
+    an accepted step (err < 1) after a rejection of the same step (``rejected``): the step
+    just rejected was too long, so the next one does not grow past the length that passed
+    (Hairer's DOP853 and scipy's rule; without it a third of C1's steps were rejected, 829
+    of 2212 at rtol 1e-7, each 12 wasted evaluations)."""
     if err == 0.0:
-        return MAX_FACTOR
-    if not np.isfinite(err):
+        fac = MAX_FACTOR
+    elif not np.isfinite(err):
         return MIN_FACTOR
-    return min(MAX_FACTOR, max(MIN_FACTOR, SAFETY * err ** (-1.0 / 8.0)))
+    else:
+        fac = min(MAX_FACTOR, max(MIN_FACTOR, SAFETY * err ** (-1.0 / 8.0)))
+    if rejected and err < 1.0:
+        return min(fac, 1.0)
+    return fac
 
 
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False, inline="always")

@@ -193,6 +193,7 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
         if t + h >= t1:
             h = t1 - t
             last = True
+        rejected = False
         while True:
             # the step; the free field calls its stages directly: the inlined ``stages`` would
             # take a reference to each of its array arguments per call (two atomic operations each)
@@ -202,9 +203,10 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
                 stages(ONE, N_STAGES + ONE, t, y, h, Kst, ynew, ytmp, C, p, work, G, act, beta, lam, n2)
             nfev += N_STAGES
             err, finite = error_norm(Kst, y, ynew, h, rtol, atol, ZERO, n2)
-            fac = step_factor(err)
+            fac = step_factor(err, rejected)
             if err < 1.0:
                 break
+            rejected = True
             h *= fac
             last = False
             if h < min_step:

@@ -231,6 +231,7 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
         if t + h >= t1:
             h = t1 - t
             last = True
+        rejected = False
         while True:
             _advance(ONE, N_STAGES + ONE, t, y, h, Kst, ynew, ytmp, p, fx, V, m_p, rows, buf, n2)
             nfev += N_STAGES
@@ -239,9 +240,10 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
                 err_s, finite_s = error_norm_wide(Kst, y, ynew, h, SENSITIVITY_RTOL_FACTOR * rtol, atol, ns, N)
                 err = max(err, err_s)
                 finite = finite and finite_s
-            fac = step_factor(err)
+            fac = step_factor(err, rejected)
             if err < 1.0:
                 break
+            rejected = True
             h *= fac
             last = False
             if h < min_step:

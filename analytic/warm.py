@@ -52,7 +52,7 @@ def free_leaves(x0: Array, rtol: float = 1e-10, atol: float = 1e-12, stage_sum: 
     done.append("eval_dense_row")
     steps.dense_coefficients(1e-3, y, ynew, Kst, F, n2)
     done.append("dense_coefficients")
-    dop853.step_factor(0.5)
+    dop853.step_factor(0.5, False)
     done.append("step_factor")
     steps.error_norm(Kst, y, ynew, 1e-3, rtol, atol, ZERO, n2)
     done.append("error_norm")

@@ -248,7 +248,11 @@ def test_largest_exponent_against_finite_differences_along_the_trajectory(name):
     t0, x = off_contact_start(cfg.model, contacts, cfg.x0, 50)
     v0 = np.ones(6) / math.sqrt(6)
     basis = basis_with_first(v0, 7)
-    fd = finite_difference_largest(cfg.model, x, 20, 0, v0, t0=t0, contacts=contacts)
+    # the differences a decade tighter than the function's default (its perturbed flows at
+    # 1e-13): a perturbation that moves the step sequence jumps the end state by ~rtol, and
+    # at the default that jump over d0 put c1_stop's estimate at 0.02566 against 0.02579-0.02580
+    # at 1e-11 and 1e-12 (the variational 0.02580)
+    fd = finite_difference_largest(cfg.model, x, 20, 0, v0, t0=t0, contacts=contacts, rtol=1e-11, atol=1e-13)
     r = lyapunov_spectrum(cfg.model, x, periods=20, t0=t0, contacts=contacts, basis=basis, h_max=0.001)
     assert r.column_exponents[0] == pytest.approx(fd, rel=3e-3, abs=1e-4)
 

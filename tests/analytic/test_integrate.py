@@ -45,6 +45,25 @@ def test_matches_scipy_dop853_through_square_wave_jumps() -> None:
     assert np.abs(ours.x[:, :3] - ref[:, :3]).max() < 1e-9
 
 
+@pytest.mark.parametrize("rtol", [1e-5, 1e-7])
+def test_takes_scipy_dop853_steps_on_a_smooth_segment(rtol: float) -> None:
+    """Same tableau, starting step, error measure and step control as scipy's DOP853 (no
+    growth on the step after a rejection included): on one smooth segment (a free swing of
+    C1 from large angles, with rejected steps) both make the same evaluations, ours plus the
+    3 of the dense output that serves the last sample. (Over longer spans of this chaotic
+    swing, round-off in the sums flips a borderline acceptance sooner or later: 0.5 s, 8 and
+    10 rejected steps, are within the common stretch.)"""
+    model = ChainModel(c1_lumped(), JointResistance.paper([97.53e-3, 13.77e-3, 6.61e-3], 6.77, 0.532e-3),
+                       NoForcing())
+    x0 = np.array([2.0, -1.5, 1.0, 0.0, 0.0, 0.0])
+    p = model.packed(0.0)
+    sol = solve_ivp(lambda t, x: chain_rhs(t, x, p), (0.0, 0.5), x0, method="DOP853", rtol=rtol, atol=1e-2 * rtol)
+    ours = integrate(model, x0, np.array([0.0, 0.5]), rtol=rtol, atol=1e-2 * rtol)
+    assert sol.nfev > 12 * (sol.t.size - 1) + 2 + 12 * 5  # more than 5 rejected steps
+    assert ours.n_fev - 3 == sol.nfev
+    assert np.abs(ours.x[-1] - sol.y[:, -1]).max() < 1e-9
+
+
 def test_tolerance_controls_error() -> None:
     model = c1_model(0.2)
     t = np.linspace(0, 20, 2001)

@@ -16,14 +16,19 @@ T = np.linspace(0.0, 2.0, 201)  # longer spans grow the sensitivities (x 1e3 by 
 # with them the differencing error of the reference
 X0 = np.array([0.3, -0.2, 0.5, 0.0, 1.0, -2.0])
 TIGHT = {"rtol": 1e-12, "atol": 1e-14}
+#: the differenced runs a decade tighter: a perturbation that moves the step sequence (one
+#: rejected step more or less) jumps the state by ~rtol, and at 1e-12 that jump over h swamped
+#: the small eps_3 column (2e-5 and 1.1e-4 off, base and stiffness; at 1e-13: 5e-8, 1.2e-7)
+REFERENCE = {"rtol": 1e-13, "atol": 1e-15}
 
 
 def _run(model: ChainModel, p: np.ndarray, x0: np.ndarray) -> np.ndarray:
-    """The compiled integrator's states at T for the packed vector p (drive pieces of model)."""
+    """The compiled integrator's states at T for the packed vector p (drive pieces of model),
+    at the ``REFERENCE`` tolerance."""
     cuts, taus = model.forcing.segments(float(T[0]), float(T[-1]))
     out = np.full((T.size, x0.size), np.nan)
     pv = p.copy()
-    _segments(cuts, taus, x0, TIGHT["rtol"], TIGHT["atol"], T, out, 10**7, C, pv, kernel_work(pv),
+    _segments(cuts, taus, x0, REFERENCE["rtol"], REFERENCE["atol"], T, out, 10**7, C, pv, kernel_work(pv),
               base_size(model.n_links) - 4, state_token(x0.size))
     return out
 
@@ -62,7 +67,7 @@ def _richardson(run, h: float = 1e-3) -> np.ndarray:
                          ids=["base", "stribeck", "stiffness"])
 def test_sensitivities_match_central_differences(effects: dict | None) -> None:
     """Parameter and initial-state columns against extrapolated central differences of the
-    integrator at 1e-12 (``_richardson``), for the base model and with effects on (then
+    integrator at 1e-13 (``_richardson``), for the base model and with effects on (then
     d f / d p is differenced along each column inside the compiled field)."""
     base = c1_model(0.6)
     model = ChainModel(base.lumped, base.resistance, base.forcing, Effects(3, **effects) if effects else None)

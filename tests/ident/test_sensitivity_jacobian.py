@@ -32,7 +32,7 @@ def problem_parts(tmp_path_factory: pytest.TempPathFactory):
 
 def test_sensitivity_jacobian_matches_differences(problem_parts) -> None:
     """Every column (13 parameters, per run 6 initial states and 2 drive shifts) against
-    central differences of the residuals computed at 1e-12, to ~1e-6 of the Jacobian; the
+    central differences of the residuals computed at 1e-13, to ~1e-6 of the Jacobian; the
     forward differences the optimiser used before are far coarser (their step meets the
     integrator's error at rtol 1e-9)."""
     structure, runs = problem_parts
@@ -40,7 +40,10 @@ def test_sensitivity_jacobian_matches_differences(problem_parts) -> None:
     assert jacobian_method(problem) == ("sensitivity", "") and problem.n_shift == 2
     z = problem.pack()
     J = jacobian(problem, z, sparse=False)
-    tight = IdentificationProblem(structure, runs, rtol=1e-12, atol=1e-14)
+    # the differenced residuals at 1e-13: a perturbation that moves the step sequence (a
+    # rejected step more or less) jumps them by ~rtol, and at 1e-12 that jump over h put one
+    # initial-state column 1.6e-4 off (at 1e-13 the worst column is 7.6e-7 off)
+    tight = IdentificationProblem(structure, runs, rtol=1e-13, atol=1e-15)
     ref = np.zeros_like(J)
     shift0 = 2 * problem.n
     for i in range(z.size):
