@@ -113,7 +113,7 @@ def integrate(
     computed so far attached as ``.partial``) when the solution diverges.
     """
     t_eval = np.ascontiguousarray(t_eval, dtype=float)
-    if t_eval.ndim != 1 or t_eval.size < 1 or np.any(np.diff(t_eval) < 0):
+    if t_eval.ndim != 1 or t_eval.size < 1 or (t_eval[1:] < t_eval[:-1]).any():
         raise ValueError("t_eval must be a non-empty, non-decreasing 1-D array")
     t0, tf = float(t_eval[0]), float(t_eval[-1])
     x0 = full_state(model, x0, t0)

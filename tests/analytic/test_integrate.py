@@ -138,3 +138,28 @@ def test_divergence_reports_partial_result() -> None:
         integrate(model, np.array([0.1, 0, 0, 0, 0, 0]), np.linspace(0, 50, 501), max_steps=20000)
     partial = info.value.partial
     assert partial.t.size > 0 and np.all(np.isfinite(partial.x))
+
+
+def test_square_wave_segments_are_the_jump_formula_for_each_k() -> None:
+    """The square wave's cuts and piece values, computed for all jumps at once, are those of
+    the jump formula t_k = (2 pi (k + alpha) - phi0) / omega taken k by k, to the bit, over
+    random laws and spans (negative times, phases beyond 2 pi, spans shorter than a period)."""
+    import math
+
+    rng = np.random.default_rng(1)
+    for _ in range(500):
+        f = SquareWave(float(rng.uniform(0.5, 3)), float(rng.uniform(0.1, 30)), float(rng.uniform(-7, 7)),
+                       float(rng.uniform(0.05, 0.95)), float(rng.uniform(-0.2, 0.2)))
+        t0 = float(rng.uniform(-5, 50))
+        t1 = t0 + float(rng.choice([rng.uniform(0, 0.05), rng.uniform(0, 40)]))
+        jumps = []
+        for offset in (f.duty, 0.0):
+            k = math.floor((f.omega_rad_s * t0 + f.phase_rad) / (2 * math.pi) - offset)
+            while (ts := (2 * math.pi * (k + offset) - f.phase_rad) / f.omega_rad_s) < t1:
+                if ts > t0:
+                    jumps.append(ts)
+                k += 1
+        cuts = np.concatenate([[t0], sorted(jumps), [t1]])
+        values = np.array([f.value(0.5 * (a + b)) for a, b in zip(cuts[:-1], cuts[1:])])
+        got_cuts, got_values = f.segments(t0, t1)
+        assert got_cuts.tobytes() == cuts.tobytes() and got_values.tobytes() == values.tobytes()
