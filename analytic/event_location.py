@@ -15,7 +15,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._dop853_steps import dense_coefficients, error_norm
+from ._dop853_steps import dense_coefficients, dense_sample, error_norm
 from .constrained import constrained_rhs, free_stages, gap, stages
 from .dop853 import (
     N_STAGES,
@@ -271,16 +271,28 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
                 g0[w] = g1[w]
                 gd0[w] = gd1[w]
         if i_out < n_eval and t_eval[i_out] <= t_new:
-            if not dense_done:
+            if dense_done:  # the event checks formed the coefficients F
+                while i_out < n_eval and t_eval[i_out] <= t_new:
+                    eval_dense_row(F, y, (t_eval[i_out] - t) / h, out, i_out, n2)
+                    i_out += 1
+            else:
                 if G is None and work is None:  # the free field: no inlined ``stages`` (see the step)
                     free_stages(N_STAGES + ONE, ONE * 16, t, y, h, Kst, ytmp, ytmp, C, p, n2)
-                    dense_coefficients(h, y, ynew, Kst, F, n2)
                 else:
-                    _dense(t, h, y, ynew, Kst, F, ytmp, C, p, work, G, act, beta, lam, n2)
+                    stages(N_STAGES + ONE, ONE * 16, t, y, h, Kst, ytmp, ytmp, C, p, work, G, act, beta, lam, n2)
                 nfev += 3
-            while i_out < n_eval and t_eval[i_out] <= t_new:
-                eval_dense_row(F, y, (t_eval[i_out] - t) / h, out, i_out, n2)
-                i_out += 1
+                if i_out + 2 < n_eval and t_eval[i_out + 2] <= t_new:
+                    # three samples or more: the coefficients F once, then Horner per sample
+                    dense_coefficients(h, y, ynew, Kst, F, n2)
+                    while i_out < n_eval and t_eval[i_out] <= t_new:
+                        eval_dense_row(F, y, (t_eval[i_out] - t) / h, out, i_out, n2)
+                        i_out += 1
+                else:
+                    # one or two: each straight from the stages (``dense_sample``; C1 at 100 Hz
+                    # -1.5 % of the run, while at 1 kHz, ~10 a step, it cost +7 %)
+                    while i_out < n_eval and t_eval[i_out] <= t_new:
+                        dense_sample(Kst, y, ynew, h, (t_eval[i_out] - t) / h, out, i_out, n2)
+                        i_out += 1
         h_used = h
         t = t_new
         copy_into(y, ynew)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analytic._dop853_steps import dense_coefficients, error_norm, stage_sum
+from analytic._dop853_steps import dense_coefficients, dense_sample, error_norm, stage_sum
 from analytic.codegen_dop853 import MODULE_PATH, TABLEAU_NAMES, TABLEAU_PATH, module_source, tableau_source
-from analytic.dop853 import A, D, E3, E5, N_STAGES, state_size, state_token
+from analytic.dop853 import A, D, E3, E5, N_STAGES, eval_dense_row, state_size, state_token
 
 RNG = np.random.default_rng(7)
 
@@ -95,6 +95,28 @@ def test_sums_equal_the_tableau_products_on_random_stages() -> None:
     bad = ynew.copy()
     bad[2] = np.nan
     assert error_norm(K, y, bad, h, rtol, atol, 0, n2) == (np.inf, False)
+
+
+@pytest.mark.parametrize("n2", [6, 7])
+def test_dense_sample_is_the_dense_output_of_the_coefficients(n2: int) -> None:
+    """A sample straight from the stages equals the dense output through its coefficients F
+    to round-off (a few 1e-16 of the stages' scale), at the step's ends exactly y_old and y up
+    to that, for a state token and an int size."""
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        K = rng.normal(size=(16, n2))
+        y_old = rng.normal(size=n2)
+        y = y_old + 0.01 * rng.normal(size=n2)
+        h = float(rng.uniform(1e-4, 0.1))
+        F = np.zeros((7, n2))
+        dense_coefficients(h, y_old, y, K, F, state_token(n2))
+        for x in (0.0, 0.13, 0.5, 0.87, 1.0):
+            via_f = np.zeros((1, n2))
+            direct = np.zeros((1, n2))
+            eval_dense_row(F, y_old, x, via_f, 0, n2)
+            dense_sample(K, y_old, y, h, x, direct, 0, state_token(n2) if x < 0.5 else n2)
+            assert np.abs(direct - via_f).max() <= 1e-14 * max(1.0, h * np.abs(K).max() * 500.0)
+        assert np.abs(direct[0] - y).max() <= 1e-13 * max(1.0, h * np.abs(K).max() * 500.0)
 
 
 def test_state_size_of_an_int_and_of_a_token() -> None:
