@@ -20,8 +20,12 @@ RHS calls x the cost of one kernel call in a compiled loop, measured here, calls
 Runge-Kutta step's stages are (``rhs_ns``: each argument waits for the previous derivative)
 and, beside it, independent calls (``rhs_ns_independent``, throughput):
 
-    limit_ratio = t(analytic) / (rhs_calls * rhs_ns)
-    limit_ratio_independent = t(analytic) / (rhs_calls * rhs_ns_independent)
+    limit_ratio = limit_seconds / (rhs_calls * rhs_ns)
+    limit_ratio_independent = limit_seconds / (rhs_calls * rhs_ns_independent)
+
+where ``limit_seconds`` is the integrator's best of 60 runs back to back, timed as the
+kernel's loop is; ``limit_ratio_in_turns`` divides by the same limit its time in turns (below),
+where each run follows the other methods' and starts on cold caches.
 
 ``same_tolerance``: the DOP853 implementations at one rtol (1e-7), beside the ladder's picks.
 
@@ -60,6 +64,8 @@ from simulate_peers import numbalsoda_makers, rhs_ns
 LADDER = [1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]
 #: rtol of the same-tolerance comparison of the DOP853 implementations (atol 1e-2 rtol)
 SAME_TOLERANCE = 1e-7
+#: back-to-back runs of the integrator whose best is the limit ratio's numerator
+LIMIT_RUNS = 60
 #: MuJoCo's fixed RK4 steps [s]
 STEP_LADDER = [8e-3, 4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4]
 
@@ -198,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
             **{f"same:{k}": v for k, v in same.items() if k != "tolerance"}}
     for name, sec in in_turns({k: r["run"] for k, r in rows.items()}, args.rounds).items():
         rows[name]["seconds"] = sec
+    analytic_run = rows["analytic"]["run"]
     for r in (*res.values(), *peers.values(), *(v for k, v in same.items() if k != "tolerance")):
         r.pop("run", None)
     for r in peers.values():
@@ -207,6 +214,10 @@ def main(argv: list[str] | None = None) -> int:
             r["ratio"] = r["seconds"] / same["analytic"]["seconds"]
     tol = res["analytic"]["tolerance"]
     run = integrate(m, x0, te, rtol=tol, atol=tol * 1e-2)
+    # the limit's two factors are timed alike: the integrator back to back (best of
+    # LIMIT_RUNS), as rhs_ns times the kernel's loop; in the turns above every other method
+    # runs between two of its runs, and its first steps meet cold caches each time
+    limit_sec, _ = best_time(analytic_run, LIMIT_RUNS)
     ns = rhs_ns(m, run.x)
     ns_ind = rhs_ns(m, run.x, chained=False)
     limit_s = run.n_fev * ns * 1e-9
@@ -226,8 +237,10 @@ def main(argv: list[str] | None = None) -> int:
         "rhs_calls": int(run.n_fev),
         "rhs_ns": ns,
         "rhs_ns_independent": ns_ind,
-        "limit_ratio": res["analytic"]["seconds"] / limit_s,
-        "limit_ratio_independent": res["analytic"]["seconds"] / (run.n_fev * ns_ind * 1e-9),
+        "limit_seconds": limit_sec,
+        "limit_ratio": limit_sec / limit_s,
+        "limit_ratio_independent": limit_sec / (run.n_fev * ns_ind * 1e-9),
+        "limit_ratio_in_turns": res["analytic"]["seconds"] / limit_s,
         "same_tolerance": same,
         "rounds_in_turn": args.rounds,
     }
@@ -248,8 +261,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  analytic vs scipy: {out['analytic_speedup_vs_scipy']:.0f}x faster;"
               f" Exudyn: {out['exudyn_realtime_factor']:.0f}x real time")
         print(f"  analytic: {out['rhs_calls']} RHS calls x {ns:.0f} ns (chained) = {limit_s * 1e3:.2f} ms limit;"
-              f" {out['limit_ratio']:.2f} x the limit ({out['limit_ratio_independent']:.2f} x against"
-              f" independent calls, {ns_ind:.0f} ns)")
+              f" {limit_sec * 1e3:.2f} ms back to back, {out['limit_ratio']:.2f} x the limit"
+              f" ({out['limit_ratio_independent']:.2f} x against independent calls, {ns_ind:.0f} ns;"
+              f" {out['limit_ratio_in_turns']:.2f} x with the time in turns)")
     return 0
 
 
