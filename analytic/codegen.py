@@ -369,9 +369,8 @@ def main() -> None:
     # numba checks only a cached function's own file: drop the compiled caches made from
     # other sources, so callers of the kernels (integrator, variational equations) recompile
     stale = clear_stale()
-    print(f"wrote {EFFECT_MODULE_PATH}, {MODULE_PATH}, {codegen_dop853.MODULE_PATH}, "
-          f"{codegen_dop853.FREE_MODULE_PATH} and {codegen_sensitivity.MODULE_PATH}; removed {len(stale)} "
-          "cached numba files")
+    print(f"wrote {EFFECT_MODULE_PATH}, {MODULE_PATH}, {codegen_dop853.MODULE_PATH} and "
+          f"{codegen_sensitivity.MODULE_PATH}; removed {len(stale)} cached numba files")
 
 
 if __name__ == "__main__":

@@ -27,7 +27,6 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._dop853_free import free_dense, free_step
 from ._dop853_steps import stage_sum
 from .chain import Array
 from .dop853 import N_STAGES
@@ -148,14 +147,7 @@ def add_reactions(y, out, p, G, act, beta, lam):
 def free_stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, n2):
     """``stages`` over the free field without effects (``rhs_free``, the kernel of n = n2 / 2
     only where n2 is a ``dop853.state_token``: ``kernel_select``): no array allocated,
-    compiled without reference counting (the rows K_s are then views at no cost). A step's
-    stages and the dense output's are ``_dop853_free``'s, written one after the other."""
-    if s0 == 1 and s1 == N_STAGES + 1:
-        free_step(t, y, h, Kst, ynew, ytmp, C, p, n2)
-        return
-    if s0 == N_STAGES + 1 and s1 == 16:
-        free_dense(t, y, h, Kst, ynew, ytmp, C, p, n2)
-        return
+    compiled without reference counting (the rows K_s are then views at no cost)."""
     for s in range(s0, s1):
         arg = ynew if s == N_STAGES else ytmp  # no reference count to take here
         stage_sum(Kst, s, y, h, arg, n2)

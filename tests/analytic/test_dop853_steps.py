@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from analytic._dop853_steps import dense_coefficients, dense_sample, error_norm, stage_sum
-from analytic.codegen_dop853 import (FREE_MODULE_PATH, MODULE_PATH, TABLEAU_NAMES, TABLEAU_PATH, free_module_source,
-                                     module_source, tableau_source)
+from analytic.codegen_dop853 import MODULE_PATH, TABLEAU_NAMES, TABLEAU_PATH, module_source, tableau_source
 from analytic.dop853 import A, D, E3, E5, N_STAGES, eval_dense_row, state_size, state_token
 
 RNG = np.random.default_rng(7)
@@ -16,36 +15,6 @@ RNG = np.random.default_rng(7)
 def test_generated_module_is_up_to_date() -> None:
     assert MODULE_PATH.read_text() == module_source(), "run: python -m analytic.codegen"
     assert TABLEAU_PATH.read_text() == tableau_source(), "run: python -m analytic.codegen"
-    assert FREE_MODULE_PATH.read_text() == free_module_source(), "run: python -m analytic.codegen"
-
-
-@pytest.mark.parametrize("n", [1, 3])
-def test_free_stages_written_out_are_the_loop_to_the_bit(n: int) -> None:
-    """``_dop853_free``'s step (stages 1..12) and dense stages (13..15) give the stages of the
-    loop over ``stage_sum`` and the free kernel, every bit, from a random state, step and K_0."""
-    from analytic import ChainModel, JointResistance, SineForcing, lumped_from_physical
-    from analytic._dop853_free import free_dense, free_step
-    from analytic._unrolled import rhs_free
-    from analytic.dop853 import C
-    from tests.conftest import random_chain
-
-    p = ChainModel(lumped_from_physical(random_chain(n, 300 + n)), JointResistance([0.05] * n, [200.0] * n, [1e-3] * n),
-                   SineForcing(0.7, 3.0, 0.2)).packed(1.5)
-    ns, tok = 2 * n, state_token(2 * n)
-    y = np.concatenate([RNG.uniform(-2, 2, n), RNG.uniform(-3, 3, n)])
-    t, h = 0.37, 0.004
-    K = np.zeros((16, ns))
-    rhs_free(t, y, K[0], p)
-    K_ref, arg = K.copy(), np.empty(ns)
-    for s in range(1, 16):
-        stage_sum(K_ref, s, y, h, arg, tok)
-        rhs_free(t + C[s] * h, arg, K_ref[s], p)
-        if s == N_STAGES:
-            y_end = arg.copy()
-    ynew, ytmp = np.empty(ns), np.empty(ns)
-    free_step(t, y, h, K, ynew, ytmp, C, p, tok)
-    free_dense(t, y, h, K, ytmp, ytmp, C, p, tok)
-    assert np.array_equal(K, K_ref) and np.array_equal(ynew, y_end)
 
 
 @pytest.mark.parametrize("name", TABLEAU_NAMES)
