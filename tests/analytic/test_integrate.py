@@ -141,7 +141,7 @@ def test_divergence_reports_partial_result() -> None:
 
 
 def test_square_wave_segments_are_the_jump_formula_for_each_k() -> None:
-    """The square wave's cuts and piece values, computed for all jumps at once, are those of
+    """The square wave's cuts and piece values (the values for all pieces at once) are those of
     the jump formula t_k = (2 pi (k + alpha) - phi0) / omega taken k by k, to the bit, over
     random laws and spans (negative times, phases beyond 2 pi, spans shorter than a period)."""
     import math
