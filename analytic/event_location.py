@@ -271,28 +271,25 @@ def event_segment(t0, t1, y0, h0, rtol, atol, t_eval, out, i_out, max_steps, C, 
                 g0[w] = g1[w]
                 gd0[w] = gd1[w]
         if i_out < n_eval and t_eval[i_out] <= t_new:
-            if dense_done:  # the event checks formed the coefficients F
-                while i_out < n_eval and t_eval[i_out] <= t_new:
-                    eval_dense_row(F, y, (t_eval[i_out] - t) / h, out, i_out, n2)
-                    i_out += 1
-            else:
+            direct = False  # where the event checks formed the coefficients F, the samples use them
+            if not dense_done:
                 if G is None and work is None:  # the free field: no inlined ``stages`` (see the step)
                     free_stages(N_STAGES + ONE, ONE * 16, t, y, h, Kst, ytmp, ytmp, C, p, n2)
                 else:
                     stages(N_STAGES + ONE, ONE * 16, t, y, h, Kst, ytmp, ytmp, C, p, work, G, act, beta, lam, n2)
                 nfev += 3
-                if i_out + 2 < n_eval and t_eval[i_out + 2] <= t_new:
-                    # three samples or more: the coefficients F once, then Horner per sample
+                # one or two samples: each straight from the stages (``dense_sample``, C1 at 100 Hz
+                # -1 % of the run); three or more: F once, then Horner per sample (at 1 kHz, ~10 a
+                # step, the direct form cost +7 %)
+                direct = not (i_out + 2 < n_eval and t_eval[i_out + 2] <= t_new)
+                if not direct:
                     dense_coefficients(h, y, ynew, Kst, F, n2)
-                    while i_out < n_eval and t_eval[i_out] <= t_new:
-                        eval_dense_row(F, y, (t_eval[i_out] - t) / h, out, i_out, n2)
-                        i_out += 1
+            while i_out < n_eval and t_eval[i_out] <= t_new:
+                if direct:
+                    dense_sample(Kst, y, ynew, h, (t_eval[i_out] - t) / h, out, i_out, n2)
                 else:
-                    # one or two: each straight from the stages (``dense_sample``; C1 at 100 Hz
-                    # -1.5 % of the run, while at 1 kHz, ~10 a step, it cost +7 %)
-                    while i_out < n_eval and t_eval[i_out] <= t_new:
-                        dense_sample(Kst, y, ynew, h, (t_eval[i_out] - t) / h, out, i_out, n2)
-                        i_out += 1
+                    eval_dense_row(F, y, (t_eval[i_out] - t) / h, out, i_out, n2)
+                i_out += 1
         h_used = h
         t = t_new
         copy_into(y, ynew)
