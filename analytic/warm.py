@@ -48,6 +48,8 @@ def free_leaves(x0: Array, rtol: float = 1e-10, atol: float = 1e-12, stage_sum: 
         done.append("stage_sum")
     dop853.copy_into(ys, y)
     done.append("copy_into")
+    steps.dense_sample(Kst, y, ynew, 1e-3, 0.5, out, ZERO, n2)
+    done.append("dense_sample")
     dop853.eval_dense_row(F, y, 0.5, out, ZERO, n2)
     done.append("eval_dense_row")
     steps.dense_coefficients(1e-3, y, ynew, Kst, F, n2)

@@ -24,7 +24,8 @@ from mbs_pendulum.presets import preset_path
 
 KERNELS = {
     "stage_sum": _dop853_steps.stage_sum, "copy_into": dop853.copy_into, "eval_dense_row": dop853.eval_dense_row,
-    "dense_coefficients": _dop853_steps.dense_coefficients, "step_factor": dop853.step_factor,
+    "dense_coefficients": _dop853_steps.dense_coefficients, "dense_sample": _dop853_steps.dense_sample,
+    "step_factor": dop853.step_factor,
     "error_norm": _dop853_steps.error_norm, "start_step": dop853.start_step,
     "start_step_trial": dop853.start_step_trial, "_illinois": event_location._illinois,
     "_first_crossing": event_location._first_crossing, "jacobian_with": jacobian_with,
@@ -48,7 +49,7 @@ def _x0(cfg) -> np.ndarray:
 def test_free_leaves_are_the_free_loops_signatures() -> None:
     cfg = load_config("c1")
     names = warm.free_leaves(_x0(cfg))
-    assert set(names) <= set(KERNELS) and len(names) == 8
+    assert set(names) <= set(KERNELS) and len(names) == 9
     before = _signatures(names)
     assert all(before.values())
     integrate(cfg.model, cfg.x0, cfg.t_eval[:200])
