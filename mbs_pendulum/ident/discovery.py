@@ -53,7 +53,7 @@ from ..effects.dictionary import DictionaryTerm
 from ..residuals.equation_error import effect_lhs, motion
 from ..residuals.weak_form import base_columns, weak_residual, window_integrals
 from .parameters import EffectTerm, ModelStructure
-from .problem import RunData
+from .problem import IdentificationProblem, RunData
 
 
 @dataclass
@@ -240,7 +240,8 @@ def model_motion(structure: ModelStructure, values: dict[str, float], runs: list
     back, and white noise of each run's own spread (``noise_spread``) added: the noise is not
     neutral, the weak form's products of filtered angles and velocities (psi_dot^2 in the
     Coriolis terms) turn its variance into a torque that follows the motion. A run the model
-    cannot integrate is left out."""
+    cannot integrate within the fit's own step budget (``IdentificationProblem.max_steps_per_s``)
+    is left out."""
     offset = structure.sensor_offset(values)
     rng = np.random.default_rng(seed)
     out = []
@@ -249,7 +250,8 @@ def model_motion(structure: ModelStructure, values: dict[str, float], runs: list
         x0 = np.array(run.x0, dtype=float)
         x0[:structure.n] -= offset
         try:
-            psi = integrate(model, x0, run.t, rtol=1e-10, atol=1e-12).psi
+            steps = int(IdentificationProblem.max_steps_per_s * max(run.duration_s, 1.0))
+            psi = integrate(model, x0, run.t, rtol=1e-10, atol=1e-12, max_steps=steps).psi
         except (IntegrationError, ValueError):
             continue
         noise = rng.normal(0.0, 1.0, psi.shape) * noise_spread(run.psi)
