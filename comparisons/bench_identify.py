@@ -84,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
                                    jacobian=kw.get("jacobian", "auto"))
         sec, cpu = time.perf_counter() - t0, time.process_time() - cpu0
         err = {k: abs(res.values[k] / v - 1) for k, v in true_values.items()}
-        out[row] = {"seconds": sec, "cpu_seconds": cpu, "fcr": res.fcr, "evaluations": res.fit.evaluations,
+        out[row] = {"seconds": sec, "cpu_seconds": cpu, "fcr": res.fcr,
+                    "evaluations": round(res.fit.evaluations, 6),
                     "iterations": res.fit.iterations, "fcr_over_floor": res.fcr / floor,
                     "jacobian": jacobian_method(res.problem)[0] if method == "least_squares" else None,
                     "horizon_s": plan.horizon_s, "max_rel_error_inertial": max(err.values())}

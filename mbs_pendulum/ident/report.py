@@ -47,7 +47,7 @@ def identification_json(res: "IdentificationResult") -> dict:
     model_names = [p.name for p in res.structure.free]
     return {
         "fcr": res.fcr,
-        "optimizer": {"method": res.fit.method, "evaluations": res.fit.evaluations, "seconds": res.fit.seconds,
+        "optimizer": {"method": res.fit.method, "evaluations": round(res.fit.evaluations, 6), "seconds": res.fit.seconds,
                       "iterations": res.fit.iterations, "message": res.fit.message},
         "gauge": res.structure.gauge,
         "effects": [t.to_json() for t in res.structure.terms],
