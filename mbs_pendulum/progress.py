@@ -133,7 +133,7 @@ def time_bar(t0: float, t_end: float, desc: str, enabled: bool = True,
 
 
 #: the notice, printed at the first compile inside a ``compile_notice`` block (one per command)
-COMPILE_NOTICE = "mbs-pendulum: compiling the numba kernels this command uses (10-20 s, once: cached afterwards)..."
+COMPILE_NOTICE = "mbs-pendulum: compiling the numba kernels this command uses (4-15 s on 2 cores, once: cached afterwards)..."
 
 
 @contextmanager
