@@ -106,6 +106,20 @@ def set_cases(rng: random.Random, n: int, tmp: Path) -> list[list[str]]:
     return out
 
 
+def _valid(opt: str, value: str) -> bool:
+    """Whether ``value`` is a valid value of the numeric option ``opt``: a positive finite
+    number (a fraction in [0, 1) for --holdout and --validation; for --frequencies, a comma
+    list of positive finite numbers, as "1,2")."""
+    parts = value.split(",") if opt == "--frequencies" else [value]
+    try:
+        vs = [float(v) for v in parts]
+    except ValueError:
+        return False
+    if opt in ("--holdout", "--validation"):
+        return all(0 <= v < 1 for v in vs)
+    return all(0 < v < float("inf") for v in vs)
+
+
 def option_cases(rng: random.Random, n: int, tmp: Path) -> list[list[str]]:
     """Numeric options given out-of-range or non-numeric values."""
     pairs = [(c, o) for c, opts in NUMERIC_OPTIONS.items() for o in opts]
@@ -116,14 +130,8 @@ def option_cases(rng: random.Random, n: int, tmp: Path) -> list[list[str]]:
         if opt == "--frequencies":
             bad = rng.choice(["0.2,", ",", "0.2,-1", "0.2,abc", "0,0.3", bad])
         value = bad
-        try:  # a generated string that happens to be a valid value is skipped
-            v = float(value)
-            if v > 0 and v == v and v != float("inf") and opt not in ("--holdout", "--validation"):
-                continue
-            if 0 <= v < 1 and opt in ("--holdout", "--validation"):
-                continue
-        except ValueError:
-            pass
+        if _valid(opt, value):  # a generated string that happens to be a valid value is skipped
+            continue
         argv = cmd.format(out=tmp / "never").split() + [f"{opt}={value}"]
         out.append(argv)
     return out

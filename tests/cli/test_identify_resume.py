@@ -131,7 +131,8 @@ def test_multistart_resumes_to_the_uninterrupted_report(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_a_later_stage_cut_replays_the_earlier_one(tmp_path: Path) -> None:
     """A virtual rig whose second horizon stage fits again: cut at that fit's iteration 2,
-    stage 1's fit is replayed, stage 2's redone from its start, the report as uninterrupted."""
+    stage 1's fit is replayed, stage 2's (and every later fit) redone from its start, the
+    report as uninterrupted."""
     from mbs_pendulum.config import load_config
     from mbs_pendulum.virtual_rig import RigDesign, write_virtual_rig
 
@@ -143,7 +144,10 @@ def test_a_later_stage_cut_replays_the_earlier_one(tmp_path: Path) -> None:
     p = cli_process([*argv, "--out", whole])
     _, err = p.communicate(timeout=600)
     assert p.returncode == 0, err
-    assert err.count("iteration    1 ") == 2, err  # two stages fitted
+    # stage 1 and stage 2 fitted, and, where a later stage steps back to a shorter horizon
+    # for some runs, the kept stage's fit continued to its stopping test (a fit of its own)
+    n_fits = err.count("iteration    1 ")
+    assert n_fits >= 2, err
     out = tmp_path / "cut"
     p = cli_process([*argv, "--out", out])
     armed = False
@@ -161,7 +165,7 @@ def test_a_later_stage_cut_replays_the_earlier_one(tmp_path: Path) -> None:
     q = cli_process([*argv, "--out", out, "--resume"])
     _, err = q.communicate(timeout=600)
     assert q.returncode == 0, err
-    assert err.count("fit replayed from") == 1 and err.count("iteration    1 ") == 1, err
+    assert err.count("fit replayed from") == 1 and err.count("iteration    1 ") == n_fits - 1, err
     a, b = (json.loads((d / "report.json").read_text()) for d in (whole, out))
     assert a["fcr"] == b["fcr"] and _differences(a, b) == []
     assert (whole / "identified_model.yaml").read_bytes() == (out / "identified_model.yaml").read_bytes()
