@@ -91,7 +91,8 @@ class HorizonPlan:
         else:
             how = f"segments of {self.horizon_s:.3g} s (multiple shooting, independent windows)"
         why = "set by --horizon" if self.source == "option" else (
-            "whole runs predict most validation parts better than the predictability horizon's segments"
+            ("whole runs predict most validation parts better than the predictability horizon's segments, "
+             "by more than one standard error")
             if self.source == "validation" else
             f"the model's predictability horizon ({ERROR_FACTOR:g} x the noise) on the data")
         rate = ""
