@@ -80,7 +80,7 @@ def cmd_close_loop(args: argparse.Namespace) -> int:
     settings = CloseLoopSettings(max_effects=args.max_effects, horizon_s=args.horizon, drive_timing=args.drive_timing,
                                  validation_fraction=args.validation, discover=args.discover)
     res = close_loop(data, args.model, args.out, settings, fit_runs, overrides, args.quiet)
-    print(f"close-loop: verdict {res.verdict}; effects {[t.label() for t in res.accepted] or 'none'}; "
+    print(f"close-loop: verdict {res.verdict}; effects {res.effects_summary()}; "
           f"F_cr {res.base.fcr:.3e} -> {res.final.fcr:.3e} rad^2 (floor {res.noise_floor:.3e}); "
           f"wrote {args.out}/report.md")
     _say_holdout(held)

@@ -107,6 +107,16 @@ class CloseLoopResult:
     #: how the validation part was taken (``validation.split_for_validation``)
     validation_protocol: str = LATER_FRACTION
 
+    def effects_summary(self) -> str:
+        """The effects of the final model as the verdict words them: those added ("a, b");
+        below the floor none is claimed, and the partial improvements kept in
+        final_model.yaml are named as such."""
+        if self.accepted:
+            return ", ".join(t.label() for t in self.accepted)
+        if self.partial:
+            return "none claimed; kept as partial improvements: " + ", ".join(t.label() for t in self.partial)
+        return "none"
+
 
 #: close-loop's fits stop when three iterations together gain less than this (relative)
 STALL_RTOL = 1e-4

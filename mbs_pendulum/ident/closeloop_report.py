@@ -80,8 +80,7 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
                                                              f"{cfg.name}-base", res.base.x0s[0]))
     (out / "report.json").write_text(json.dumps(doc, indent=2, default=float))
     md = [f"# close-loop on `{data.folder}`", "",
-          f"**verdict: {res.verdict}**; effects added: "
-          f"{', '.join(t.label() for t in res.accepted) or 'none'}", "",
+          f"**verdict: {res.verdict}**; effects added: {res.effects_summary()}", "",
           f"- F_cr before {res.base.fcr:.4e} rad², after {res.final.fcr:.4e} rad², noise floor "
           f"{res.noise_floor:.4e} rad² (after / floor = {res.final.fcr / res.noise_floor:.2f})",
           f"- {res.seconds:.1f} s in all"]

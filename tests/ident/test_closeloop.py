@@ -144,3 +144,19 @@ def test_backward_step_removes_a_term_the_next_one_made_redundant(tmp_path: Path
         assert kept.fcr <= FLOOR_FACTOR * floor
     else:  # the fit handed in is kept as it was
         assert kept is fit and tests[0]["fcr_without"] > 1.05 * fit.fcr
+
+
+def test_the_verdict_names_partial_effects_as_such() -> None:
+    """Below the floor the kept terms are partial improvements, not 'none' (they are in
+    final_model.yaml); above it they are the effects added."""
+    from mbs_pendulum.ident.closeloop import CloseLoopResult
+    from mbs_pendulum.ident.parameters import EffectTerm
+
+    terms = [EffectTerm("link_damping", 2), EffectTerm("sensor_offset", 2)]
+    found = CloseLoopResult(None, None, terms, "effect_found", 1.0)
+    partial = CloseLoopResult(None, None, [], "unexplained", 1.0, partial=terms)
+    nothing = CloseLoopResult(None, None, [], "unexplained", 1.0)
+    assert found.effects_summary() == "link_damping[link 2], sensor_offset[channel 2]"
+    assert partial.effects_summary() == ("none claimed; kept as partial improvements: "
+                                         "link_damping[link 2], sensor_offset[channel 2]")
+    assert nothing.effects_summary() == "none"
