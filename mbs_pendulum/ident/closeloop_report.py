@@ -15,7 +15,6 @@ from ..residuals import run_diagnostics
 from .closeloop import CloseLoopResult
 from .model_yaml import model_document, write_model_yaml
 from .report import MAX_PANELS, markdown_parameters, parameter_table, run_table
-from .validation import LATER_FRACTION
 
 
 def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: ExperimentSet, out: Path,
@@ -86,8 +85,7 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
           f"{res.noise_floor:.4e} rad² (after / floor = {res.final.fcr / res.noise_floor:.2f})",
           f"- {res.seconds:.1f} s in all"]
     if res.heldout_before is not None:
-        part = "later part of every run" if res.validation_protocol == LATER_FRACTION else res.validation_protocol
-        md.append(f"- held-out RMS ({part}, state from its first samples): "
+        md.append(f"- held-out RMS ({res.validation_protocol}, state from its first samples): "
                   f"{res.heldout_before:.4e} rad before, {res.heldout_after:.4e} rad after")
     for r in res.rounds:
         if "chosen" not in r:
