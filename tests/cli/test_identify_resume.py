@@ -147,7 +147,7 @@ def test_a_later_stage_cut_replays_the_earlier_one(tmp_path: Path) -> None:
     # stage 1 and stage 2 fitted, and, where a later stage steps back to a shorter horizon
     # for some runs, the kept stage's fit continued to its stopping test (a fit of its own)
     n_fits = err.count("iteration    1 ")
-    assert n_fits >= 2, err
+    assert n_fits == 2 + err.count("continuing the kept stage's fit"), err
     out = tmp_path / "cut"
     p = cli_process([*argv, "--out", out])
     armed = False
