@@ -26,9 +26,12 @@ from pathlib import Path
 from typing import Any, Callable
 
 try:
-    from .codegen_lines import GENERATOR_VERSION, MAX_UNROLLED, cholesky_lines, inertia_lines
+    from .codegen_lines import GENERATOR_VERSION, MAX_UNROLLED, cholesky_lines, inertia_lines, input_lines
+    from .layout import base_size
 except ImportError:  # run as a script (python analytic/codegen.py)
-    from codegen_lines import GENERATOR_VERSION, MAX_UNROLLED, cholesky_lines, inertia_lines  # type: ignore[no-redef]
+    from codegen_lines import (GENERATOR_VERSION, MAX_UNROLLED, cholesky_lines,  # type: ignore[no-redef]
+                               inertia_lines, input_lines)
+    from layout import base_size  # type: ignore[no-redef]
 
 MODULE_PATH = Path(__file__).with_name("_unrolled.py")
 EFFECT_MODULE_PATH = Path(__file__).with_name("_effect_terms.py")
@@ -241,7 +244,7 @@ def _loads_offset(n: int) -> int:
     from mbs_pendulum.effects.kernel_source import flag_effects, kernel_layout
 
     per, scalar = kernel_layout(_registry())
-    return 1 + n * n + 4 * n + 4 + 1 + len(flag_effects(_registry())) + len(per) * n + len(scalar) + 1
+    return base_size(n) + 1 + len(flag_effects(_registry())) + len(per) * n + len(scalar) + 1
 
 
 def rhs_source(n: int, effects: bool = True) -> str:
@@ -274,14 +277,16 @@ def rhs_source(n: int, effects: bool = True) -> str:
     a(f"    if p[{oF + 1}] != 0.0:")
     a(f"        me += p[{oF + 1}] * np.sin(p[{oF + 2}] * t + p[{oF + 3}])")
     a("    r0 += me")
+    L += input_lines(n)
     # effects (analytic._effect_terms, generated from mbs_pendulum.effects): joint and link
     # terms and the drive lag through r in work; a bearing term needs the loop form
     wr = 3 * n * n
+    oX = base_size(n)
     if effects:
-        a(f"    if p[{oF + 4}] != 0.0:")
+        a(f"    if p[{oX}] != 0.0:")
         for i in range(n):
             a(f"        work[{wr + i}] = r{i}")
-        a(f"        effect_forces(t, x, out, p, work, {n}, {oF + 4})")
+        a(f"        effect_forces(t, x, out, p, work, {n}, {oX})")
         for i in range(n):
             a(f"        r{i} = work[{wr + i}]")
 
@@ -316,7 +321,7 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
         f'(version {GENERATOR_VERSION}): do not edit, run `python -m analytic.codegen`."""\n',
         "# fmt: off\n# ruff: noqa\nimport numba as nb\nimport numpy as np\n\n"
         "from ._effect_terms import bearing_on, effect_forces\nfrom .dynamics import rhs_into_loops\n"
-        "from .gas_load import generalised_forces\n\nTWO_OVER_PI = 2.0 / np.pi\n"
+        "from .gas_load import generalised_forces\nfrom .layout import base_size_nb\n\nTWO_OVER_PI = 2.0 / np.pi\n"
         f"#: the largest n with an unrolled kernel\nMAX_UNROLLED = {max_n}\n",
     ]
     for n in range(1, max_n + 1):
@@ -335,7 +340,7 @@ def module_source(max_n: int = MAX_UNROLLED) -> str:
              f'            raise ValueError("rhs_into: work None needs n <= {max_n} (analytic.dynamics.kernel_work)")',
              "        rhs_free(t, x, out, p)",
              "    else:",
-             "        ox = 1 + n * n + 4 * n + 4",
+             "        ox = base_size_nb(n)",
              "        if p[ox] != 0.0 and bearing_on(p, n, ox):  # a bearing term: only the loop form has it",
              "            rhs_into_loops(t, x, out, p, work)"]
     for n in range(1, max_n + 1):

@@ -5,8 +5,13 @@ with every product a scalar."""
 
 from __future__ import annotations
 
+try:
+    from .layout import coupling_offset, input_offset
+except ImportError:  # run as a script (python analytic/codegen.py)
+    from layout import coupling_offset, input_offset  # type: ignore[no-redef]
+
 #: the generators' version (written into the generated modules' docstrings)
-GENERATOR_VERSION = 6
+GENERATOR_VERSION = 7
 #: the largest n with an unrolled kernel
 MAX_UNROLLED = 4
 
@@ -40,13 +45,26 @@ def inertia_lines(n: int, state: str, differences: bool = False) -> list[str]:
     return L
 
 
+def input_lines(n: int) -> list[str]:
+    """Kernel lines adding the joint-torque input of the current piece, Q_in,i = A_i + B_i (t -
+    t_ref), to r_i while its switch is on (``analytic.layout``); dti = t - t_ref is kept."""
+    oI = input_offset(n)
+    L = [f"    if p[{oI}] != 0.0:", f"        dti = t - p[{oI + 1}]"]
+    L += [f"        r{i} += p[{oI + 2 + i}] + p[{oI + 2 + n + i}] * dti" for i in range(n)]
+    return L
+
+
 def cholesky_lines(n: int) -> list[str]:
     """Kernel lines of the Cholesky factor M = L L^T of the mass matrix (diagonal K_ii,
-    off-diagonal C_ij from ``inertia_lines``) as scalars L_i_j, keeping d_j = 1 / L_jj."""
-    oK = 1
+    off-diagonal C_ij from ``inertia_lines``, plus the rotor coupling R_j on (j-1, j):
+    ``analytic.layout``) as scalars L_i_j, keeping d_j = 1 / L_jj."""
+    oK, oR = 1, coupling_offset(n)
 
     def mij(i: int, j: int) -> str:
-        return f"p[{oK + i * n + i}]" if i == j else f"C{min(i, j)}_{max(i, j)}"
+        if i == j:
+            return f"p[{oK + i * n + i}]"
+        a, b = min(i, j), max(i, j)
+        return f"(C{a}_{b} + p[{oR + b}])" if b == a + 1 else f"C{a}_{b}"
 
     L = []
     for j in range(n):

@@ -34,9 +34,12 @@ from __future__ import annotations
 from pathlib import Path
 
 try:
-    from .codegen_lines import GENERATOR_VERSION, MAX_UNROLLED, cholesky_lines, inertia_lines
+    from .codegen_lines import GENERATOR_VERSION, MAX_UNROLLED, cholesky_lines, inertia_lines, input_lines
+    from .layout import coupling_offset, input_offset
 except ImportError:  # run as a script (python analytic/codegen.py)
-    from codegen_lines import GENERATOR_VERSION, MAX_UNROLLED, cholesky_lines, inertia_lines  # type: ignore[no-redef]
+    from codegen_lines import (GENERATOR_VERSION, MAX_UNROLLED, cholesky_lines,  # type: ignore[no-redef]
+                               inertia_lines, input_lines)
+    from layout import coupling_offset, input_offset  # type: ignore[no-redef]
 
 MODULE_PATH = Path(__file__).with_name("_sensitivity_free.py")
 #: numba options of every generated function
@@ -44,10 +47,11 @@ JIT = 'cache=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=False'
 
 
 def _offsets(n: int) -> dict[str, int]:
-    """Offsets of the base section of the kernels' p (``dynamics`` module docstring)."""
+    """Offsets of the base section of the kernels' p (``analytic.layout``)."""
     nn = n * n
     oK, oMg = 1, 1 + nn
-    return {"K": oK, "Mg": oMg, "T": oMg + n, "E": oMg + 2 * n, "C": oMg + 3 * n, "F": oMg + 4 * n}
+    return {"K": oK, "Mg": oMg, "T": oMg + n, "E": oMg + 2 * n, "C": oMg + 3 * n, "F": oMg + 4 * n,
+            "R": coupling_offset(n), "I": input_offset(n)}
 
 
 def _c(i: int, k: int) -> str:
@@ -84,6 +88,7 @@ def field_source(n: int) -> str:
     a(f"    if p[{o['F'] + 1}] != 0.0:")
     a(f"        me += p[{o['F'] + 1}] * np.sin(p[{o['F'] + 2}] * t + p[{o['F'] + 3}])")
     a("    r0 += me")
+    L += input_lines(n)
 
     L += cholesky_lines(n)
     L += _solve_lines(n, "r", "a")
@@ -128,7 +133,8 @@ def _parameter_lines(n: int, o: dict[str, int]) -> tuple[list[str], list[str]]:
     b_i += sum_e Q_ie V[e, c] (inside it). Entries (module docstring of ``analytic.sensitivity``):
     K_ii: -alpha_i; K_ij: -sd_ij w_j^2 - cd_ij alpha_j (row i), sd_ij w_i^2 - cd_ij alpha_i (row j);
     Mg_i: -sin psi_i; T_j, eps_j, c_j: -/+ d M_Rj / d p_e on rows j / j-1; the drive's tau_const,
-    q, omega, phi on row 0."""
+    q, omega, phi on row 0; the rotor coupling R_j: -alpha_j (row j-1), -alpha_{j-1} (row j); the
+    joint-torque input's A_i, B_i: 1, t - t_ref on row i."""
     q: dict[int, list[tuple[int, str]]] = {i: [] for i in range(n)}  # row -> (e, scalar)
     pre = ["    if m_p > 0:  # the non-zero entries of Q"]
     for i in range(n):
@@ -150,12 +156,21 @@ def _parameter_lines(n: int, o: dict[str, int]) -> tuple[list[str], list[str]]:
     pre += [f"        ph = p[{o['F'] + 2}] * t + p[{o['F'] + 3}]",
             "        sph = np.sin(ph)",
             f"        qcph = p[{o['F'] + 1}] * np.cos(ph)",
-            "        qtcph = qcph * t"]
+            "        qtcph = qcph * t",
+            f"        inp = p[{o['I']}] != 0.0",
+            f"        dtv = t - p[{o['I'] + 1}]"]
     q[0] += [(o["F"], "1.0"), (o["F"] + 1, "sph"), (o["F"] + 2, "qtcph"), (o["F"] + 3, "qcph")]
+    for j in range(1, n):  # the rotor coupling R_j on M_{j-1,j}: Q_{j-1} = -alpha_j, Q_j = -alpha_{j-1}
+        q[j - 1].append((o["R"] + j, f"(-a{j})"))
+        q[j].append((o["R"] + j, f"(-a{j - 1})"))
     body = ["        if c < m_p:"]
     for i in range(n):
         terms = " + ".join(f"{expr} * V[{e}, c]" for e, expr in sorted(q[i]))
         body.append(f"            b{i} += {terms}")
+    # the joint-torque input's A_i (1) and B_i (t - t_ref) on row i, while the input is on
+    oA, oB = o["I"] + 2, o["I"] + 2 + n
+    body.append("            if inp:")
+    body += [f"                b{i} += V[{oA + i}, c] + dtv * V[{oB + i}, c]" for i in range(n)]
     return pre, body
 
 

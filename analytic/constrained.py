@@ -31,6 +31,7 @@ from ._dop853_steps import stage_sum
 from .chain import Array
 from .dop853 import N_STAGES
 from .kernel_select import rhs_free_sized, rhs_sized
+from .layout import coupling_offset, coupling_offset_nb
 
 
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
@@ -110,6 +111,10 @@ def add_reactions(y, out, p, G, act, beta, lam):
     for i in range(n):
         for j in range(n):
             M[i, j] = p[1 + i * n + j] * np.cos(y[i] - y[j])
+    oR = coupling_offset_nb(n)
+    for j in range(1, n):  # the rotor couplings (``analytic.layout``)
+        M[j - 1, j] += p[oR + j]
+        M[j, j - 1] += p[oR + j]
     Jt = np.empty((n, m))
     rv = np.empty(m)
     J = np.empty(n)
@@ -188,6 +193,11 @@ def stages(s0, s1, t, y, h, Kst, ynew, ytmp, C, p, work, G, act, beta, lam, n2):
 
 
 def mass_matrix_p(p: Array, psi: Array) -> Array:
+    """M(psi) [kg m^2] of the packed model p: K o cos(psi_i - psi_j) plus the rotor couplings."""
     n = int(p[0])
     K = p[1:1 + n * n].reshape(n, n)
-    return K * np.cos(psi[:n, None] - psi[None, :n])
+    M = K * np.cos(psi[:n, None] - psi[None, :n])
+    R = p[coupling_offset(n) + 1:coupling_offset(n) + n]
+    M[np.arange(1, n), np.arange(n - 1)] += R
+    M[np.arange(n - 1), np.arange(1, n)] += R
+    return M

@@ -17,9 +17,14 @@ The compiled kernels take the model as ONE flat parameter vector ``p`` (see
 the unrolled kernels of ``analytic._unrolled`` (written by ``analytic.codegen``); ``rhs_into_loops`` here is the loop form
 they are tested against, and ``chain_jacobian`` shares its force computation.
 
-Layout of p for n links: [n, K (n*n, row-major), M_g (n), T (n), eps (n), c (n),
-tau_const, q_sine, omega_sine, phi_sine | effects_on, effect parameters (see ``Effects``)];
-M_e(t) = tau_const + q_sine sin(omega_sine t + phi_sine).
+Layout of p for n links (``analytic.layout``): [n, K (n*n, row-major), M_g (n), T (n), eps (n),
+c (n), tau_const, q_sine, omega_sine, phi_sine, R (n), input_on, t_ref, A (n), B (n) | effects_on,
+effect parameters (see ``Effects``)]; M_e(t) = tau_const + q_sine sin(omega_sine t + phi_sine) on
+link 1; the rotor couplings R_j add to the mass matrix's (j-1, j) entries; a recorded joint-torque
+input adds Q_in(t) = A + B (t - t_ref) to the generalized forces while input_on is 1:
+
+    M(psi)_ij = K_ij cos(psi_i - psi_j) + R_j [j = i + 1] + R_i [i = j + 1],
+    r = e_1 M_e(t) + Q_in(t) - S(psi) psi_dot^2 - D^T M_R(D psi_dot) - G(psi).
 
 Effects (``Effects``; all off by default, switched on by a non-zero parameter) add to eq. 3:
 
@@ -70,14 +75,10 @@ from .chain import Array, LumpedChain
 from .effects_block import Effects
 from .forcing import Forcing, NoForcing
 from .gas_load import GasLoad, generalised_forces
+from .layout import base_size, base_size_nb, coupling_offset, drive_offset
 from .resistance import JointResistance
 
 TWO_OVER_PI = 2.0 / np.pi
-
-
-def base_size(n: int) -> int:
-    """Length of the base section of p; p[base_size(n)] is the effects switch."""
-    return 1 + n * n + 4 * n + 4
 
 
 def packed_size(n: int) -> int:
@@ -91,7 +92,7 @@ _N_FLAGS, _N_INDEX, _N_SCALAR = len(FLAG_EFFECTS), len(INDEX_FIELDS), len(SCALAR
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def loads_offset(n):
     """packed_size(n) in the kernels: the offset of the loads' block of p."""
-    return 1 + n * n + 4 * n + 4 + 1 + _N_FLAGS + _N_INDEX * n + _N_SCALAR + 1
+    return base_size_nb(n) + 1 + _N_FLAGS + _N_INDEX * n + _N_SCALAR + 1
 
 
 def work_size(n: int) -> int:
@@ -116,8 +117,9 @@ def kernel_work(p: Array) -> Array | None:
 def _generalised_force(t, x, p, work):
     """Fill work with M(psi) | C | S | r | slope | cos psi | sin psi, where M psi_ddot = r.
 
-    C = K o cos(dpsi), S = K o sin(dpsi), slope = M_R'(w). Uses cos(a - b) = ca cb + sa sb
-    and sin(a - b) = sa cb - ca sb (n trigonometric pairs, not n^2).
+    C = K o cos(dpsi), S = K o sin(dpsi), slope = M_R'(w), M = C + the rotor couplings R
+    (``layout``), r with the drive and the joint-torque input Q_in(t). Uses cos(a - b) =
+    ca cb + sa sb and sin(a - b) = sa cb - ca sb (n trigonometric pairs, not n^2).
     """
     n = int(p[0])
     nn = n * n
@@ -154,6 +156,10 @@ def _generalised_force(t, x, p, work):
             work[wC + j * n + i] = cd
             work[wS + i * n + j] = sd
             work[wS + j * n + i] = -sd
+    oR = oF + 4
+    for j in range(1, n):  # the rotor couplings (+ 0.0 where there is none: M unchanged)
+        work[wM + (j - 1) * n + j] += p[oR + j]
+        work[wM + j * n + j - 1] += p[oR + j]
     for i in range(n):
         s = p[oMg + i] * work[wsp + i]
         for j in range(n):
@@ -176,6 +182,11 @@ def _generalised_force(t, x, p, work):
     work[wr] += p[oF]
     if p[oF + 1] != 0.0:
         work[wr] += p[oF + 1] * np.sin(p[oF + 2] * t + p[oF + 3])
+    oI = oR + n
+    if p[oI] != 0.0:  # the joint-torque input on this piece: Q_in = A + B (t - t_ref)
+        dt = t - p[oI + 1]
+        for i in range(n):
+            work[wr + i] += p[oI + 2 + i] + p[oI + 2 + n + i] * dt
 
 
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
@@ -220,7 +231,7 @@ def rhs_into_loops(t, x, out, p, work):
     n = int(p[0])
     _generalised_force(t, x, p, work)
     wr = 3 * n * n
-    oX = 1 + n * n + 4 * n + 4
+    oX = base_size_nb(n)
     effects = p[oX] != 0.0
     if effects:
         effect_forces(t, x, out, p, work, n, oX)
@@ -342,7 +353,7 @@ def force_jacobian(t, x, p, fx, work, Rp, Rw, vec, acc):
     n = int(p[0])
     nn = n * n
     _generalised_force(t, x, p, work)
-    oX = 1 + nn + 4 * n + 4
+    oX = base_size_nb(n)
     effects = False
     if fx is not None:
         effects = p[oX] != 0.0
@@ -379,6 +390,10 @@ def force_jacobian(t, x, p, fx, work, Rp, Rw, vec, acc):
             effect_jacobian(t, x, p, Rp, Rw, rt, n, oX)
     oF = 1 + nn + 4 * n
     rt[0] += p[oF + 1] * p[oF + 2] * np.cos(p[oF + 2] * t + p[oF + 3])
+    oI = oF + 4 + n
+    if p[oI] != 0.0:  # the input's slope B
+        for i in range(n):
+            rt[i] += p[oI + 2 + n + i]
 
 
 #: index of the drive lag's time constant among the scalar fields (-1: no drive lag)
@@ -391,7 +406,7 @@ def smooth_effects(p):
     (a bearing term reads the accelerations and a drive lag adds a state: differenced), and
     no load (the gas load is not in it)."""
     n = int(p[0])
-    oX = 1 + n * n + 4 * n + 4
+    oX = base_size_nb(n)
     if p[loads_offset(n)] != 0.0:
         return False
     if p[oX] == 0.0:
@@ -405,14 +420,17 @@ def smooth_effects(p):
 
 @dataclass
 class ChainModel:
-    """Everything the compiled kernels need: lumped chain, joint resistance, forcing, effects
-    and loads (the gas load on the piston pin, ``analytic.gas_load``; None: none)."""
+    """Everything the compiled kernels need: lumped chain, joint resistance, forcing, effects,
+    loads (the gas load on the piston pin, ``analytic.gas_load``; None: none) and the rotor
+    couplings ``coupling_kgm2`` R_j [kg m^2] (n,; None: none): M_{j-1,j} += R_j, the rotor of
+    a geared motor at joint j (``mbs_pendulum.effects.rotor_inertia``; R_1 must be 0)."""
 
     lumped: LumpedChain
     resistance: JointResistance
     forcing: Forcing = field(default_factory=NoForcing)
     effects: Effects | None = None
     loads: GasLoad | None = None
+    coupling_kgm2: Array | None = None
 
     def __post_init__(self) -> None:
         if self.resistance.n_joints != self.lumped.n_links:
@@ -423,6 +441,21 @@ class ChainModel:
             self.effects = Effects(self.lumped.n_links)
         elif self.effects.n != self.lumped.n_links:
             raise ValueError(f"effects are for {self.effects.n} links, chain has {self.lumped.n_links}")
+        if self.coupling_kgm2 is not None:
+            R = np.asarray(self.coupling_kgm2, dtype=float).reshape(-1)
+            if R.size != self.lumped.n_links or R[0] != 0.0 or not np.all(np.isfinite(R)):
+                raise ValueError(f"coupling_kgm2 needs {self.lumped.n_links} finite entries with R_1 = 0, got {R}")
+            self.coupling_kgm2 = None if not np.any(R) else R
+
+    def mass_matrix(self, psi: Array) -> Array:
+        """M(psi) [kg m^2]: K o cos(psi_i - psi_j) plus the rotor couplings (module docstring)."""
+        psi = np.asarray(psi, float)
+        M = self.lumped.K * np.cos(psi[:, None] - psi[None, :])
+        if self.coupling_kgm2 is not None:
+            R = self.coupling_kgm2[1:]
+            M[np.arange(1, self.n_links), np.arange(self.n_links - 1)] += R
+            M[np.arange(self.n_links - 1), np.arange(1, self.n_links)] += R
+        return M
 
     @property
     def n_links(self) -> int:
@@ -433,26 +466,42 @@ class ChainModel:
         """2n (+1 with motor lag: the drive torque tau_m [N m] is the last state)."""
         return 2 * self.n_links + self.effects.n_extra_states
 
-    def packed(self, tau_const: float = 0.0) -> Array:
+    def packed(self, tau_const: float = 0.0, piece: tuple[float, Array] | None = None) -> Array:
         """The flat parameter vector p of the kernels, with a constant torque tau_const [N m]
-        on link 1 added to the forcing's sine term (see the module docstring for the layout)."""
+        on link 1 added to the forcing's sine term and, with ``piece`` = (t_ref [s], (A, B) of
+        2n entries [N m, N m/s]), the joint-torque input of one piece switched on (see the
+        module docstring for the layout; without it the input block is off)."""
         q, w, ph = self.forcing.sine_parameters()
         r = self.resistance
+        n = self.n_links
+        R = np.zeros(n) if self.coupling_kgm2 is None else self.coupling_kgm2
+        inp = np.zeros(2 + 2 * n)
+        if piece is not None:
+            inp[0], inp[1], inp[2:] = 1.0, piece[0], piece[1]
         return np.concatenate([
-            [float(self.n_links)], self.lumped.K.ravel(), self.lumped.M, r.dry_torque_nm, r.eps_s,
-            r.viscous_nms, [tau_const, q, w, ph], self.effects.packed(),
-            [0.0] if self.loads is None else self.loads.packed(self.n_links),
+            [float(n)], self.lumped.K.ravel(), self.lumped.M, r.dry_torque_nm, r.eps_s,
+            r.viscous_nms, [tau_const, q, w, ph], R, inp, self.effects.packed(),
+            [0.0] if self.loads is None else self.loads.packed(n),
         ])
+
+    def packed_at(self, t0: float, t1: float | None = None) -> Array:
+        """p on the smooth piece of the forcing that starts at t0 [s] (ends at t1, default t0):
+        its link-1 torque and, for a recorded joint-torque input, the input's piece."""
+        t1 = t0 if t1 is None else t1
+        cuts = np.array([t0, t1])
+        inputs = self.forcing.input_pieces(cuts, n=self.n_links)
+        piece = (float(t0), inputs[0]) if inputs.shape[1] else None
+        return self.packed(self.forcing.segment_value(t0, t1), piece)
 
     def rhs(self, t: float, x: Array) -> Array:
         """dx/dt at time t [s] (forcing evaluated at t)."""
-        return chain_rhs(t, np.asarray(x, float), self.packed(self.forcing.segment_value(t, t)))
+        return chain_rhs(t, np.asarray(x, float), self.packed_at(t))
 
     def jacobian(self, t: float, x: Array) -> Array:
         """d f / d x at time t (away from switching instants): closed form (``chain_jacobian``,
         the effects' terms differentiated by ``analytic.codegen``), central differences with a
         bearing term or a drive lag on."""
-        p = self.packed(self.forcing.segment_value(t, t))
+        p = self.packed_at(t)
         x = np.asarray(x, float)
         if smooth_effects(p):
             return chain_jacobian(t, x, p)[0]

@@ -66,6 +66,11 @@ class Effects:
         on = {k: v for k, v in self._values.items() if v is not None}
         return f"Effects(n={self.n}, {on})"
 
+    def replaced(self, **fields: Array | float | None) -> "Effects":
+        """A copy with the given fields changed (None: back to the kernels' default)."""
+        values = {**self._values, **fields}
+        return Effects(self.n, gravity_mps2=self.gravity_mps2, **values)
+
     def vector(self, name: str, default: float | None = None) -> Array:
         """A per-index field as (n,) (its kernel default, or ``default``, where not given)."""
         v = getattr(self, name)

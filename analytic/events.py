@@ -30,7 +30,8 @@ from . import dop853
 from .chain import Array
 from .constrained import constrained_rhs, gap, mass_matrix_p
 from .dop853 import ZERO
-from .dynamics import ChainModel, base_size, field_kernel, kernel_work
+from .dynamics import ChainModel, field_kernel, kernel_work
+from .layout import drive_offset
 from .event_location import EVENT_XTOL_S, event_segment
 from .event_log import Event, EventLog, EventRecord
 from .impact_law import _kinetic, impact_map, solve_lcp
@@ -130,11 +131,11 @@ def integrate_events(
     n_events = 0
     same_t = 0
     first = True
-    i_tau = base_size(n) - 4  # the link-1 torque tau_const in the packed vector
+    i_tau = drive_offset(n)  # the link-1 torque tau_const in the packed vector
     for a, b in zip(cuts[:-1], cuts[1:]):
         if b <= a:
             continue
-        p = model.packed(model.forcing.segment_value(a, b))
+        p = model.packed_at(a, b)
         ch = _Chain(p, G)
         work = ch.work
         if first:
@@ -150,8 +151,9 @@ def integrate_events(
             watch = np.array([k for k in range(m) if k not in active], dtype=np.int64)
             armed = np.array([ch.gjd(k, y)[0] > s.arm_tol for k in watch], dtype=np.bool_)
             act = np.array(active, dtype=np.int64)
+            left = max(max_steps - nfev // dop853.N_STAGES, 1)  # the budget bounds the whole call
             y_new, t_ev, h_next, i_out, nf, status, idx, kind = event_segment(
-                t, float(b), y, h, rtol, atol, t_eval, out, i_out, max_steps, dop853.C, p, work, G, watch, armed,
+                t, float(b), y, h, rtol, atol, t_eval, out, i_out, left, dop853.C, p, work, G, watch, armed,
                 act, s.baumgarte_per_s, s.arm_tol, s.pen_tol, s.xtol_s, dop853.state_token(y.size),
             )
             nfev += nf
@@ -323,7 +325,7 @@ def contact_reactions(model: ChainModel, contacts: list[Contact], traj: Trajecto
         act = np.flatnonzero(mask[i]).astype(np.int64)
         if act.size == 0 or not np.all(np.isfinite(traj.x[i])):
             continue
-        p = model.packed(model.forcing.segment_value(t, t))
+        p = model.packed_at(t)
         lam = np.zeros(act.size)
         constrained_rhs(float(t), np.ascontiguousarray(traj.x[i]), np.empty(traj.x.shape[1]), p,
                         kernel_work(p), G, act, s.baumgarte_per_s, lam, dop853.state_token(2 * n))

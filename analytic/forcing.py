@@ -9,6 +9,8 @@
   {-1, 0, 1}, held constant from each sample to the next (zero-order hold).
 * ``SwitchedForcing``: M_e = q u(t) + dq |u(t)| with u piecewise constant between explicit
   switch instants t_1 < t_2 < ... [s] (a recorded drive whose switches fall between samples).
+* ``joint_torque.JointTorqueInput``: measured motor torques tau_j(t) on any joints, interpolated
+  between the record's samples; their generalized forces act on every link (``input_pieces``).
 
 Piecewise-constant laws report their switching instants so that integrators restart
 exactly there and the discontinuity costs no accuracy.
@@ -58,6 +60,12 @@ class Forcing:
     def sine_parameters(self) -> tuple[float, float, float]:
         """(q, omega, phi0) of an added sine term; zeros for piecewise-constant laws."""
         return (0.0, 0.0, 0.0)
+
+    def input_pieces(self, cuts: Array, n: int) -> Array:
+        """The joint-torque input on each piece [cuts_k, cuts_k+1] of a cut time line: (pieces,
+        2n) rows (A [N m], B [N m/s]), Q_in(t) = A + B (t - cuts_k) on the absolute angles of
+        an n-link chain (``analytic.layout``); (pieces, 0) for a law without one (this base)."""
+        return np.zeros((max(cuts.size - 1, 0), 0))
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,8 @@ import numpy as np
 from .chain import Array
 from .dop853 import ZERO, C, state_token
 from .event_location import event_segment
-from .dynamics import ChainModel, base_size, kernel_work
+from .dynamics import ChainModel, kernel_work
+from .layout import drive_offset
 
 class IntegrationError(RuntimeError):
     """The integration failed (step size underflow, non-finite state, too many steps).
@@ -34,9 +35,21 @@ class IntegrationError(RuntimeError):
         self.partial = partial
 
 
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
+def set_piece(p, k, a, inputs, i_in):
+    """Write piece k's joint-torque input (row k of ``inputs``: A, B; ``layout``) with t_ref = a
+    [s] into p at the input block i_in; nothing where ``inputs`` has no columns (no input)."""
+    if inputs.shape[1] > 0:
+        p[i_in] = 1.0
+        p[i_in + 1] = a
+        for i in range(inputs.shape[1]):
+            p[i_in + 2 + i] = inputs[k, i]
+
+
 @nb.njit(cache=True, nogil=True, no_cfunc_wrapper=True)
-def _segments(cuts, taus, y0, rtol, atol, t_eval, out, max_steps, C, p, work, i_tau, n2):
-    """All smooth segments [cuts_k, cuts_k+1] with link-1 torque taus_k, in one compiled call.
+def _segments(cuts, taus, inputs, y0, rtol, atol, t_eval, out, max_steps, C, p, work, i_tau, n2):
+    """All smooth segments [cuts_k, cuts_k+1] with link-1 torque taus_k and joint-torque input
+    row inputs_k (``set_piece``), in one compiled call.
 
     Each segment is ``event_segment`` with no contacts (G None: its event checks are not
     compiled): the free field. Returns (y_end, i_out, n_fev, status, failed segment or -1);
@@ -48,13 +61,18 @@ def _segments(cuts, taus, y0, rtol, atol, t_eval, out, max_steps, C, p, work, i_
     h = -1.0
     i_out = ZERO
     nfev = 0
+    i_in = i_tau + 4 + int(p[0])  # the input block (``layout.input_offset``)
     for k in range(cuts.size - 1):
         a = cuts[k]
         b = cuts[k + 1]
         if b <= a:
             continue
         p[i_tau] = taus[k]
-        y, _, h, i_out, nf, status, _, _ = event_segment(a, b, y, h, rtol, atol, t_eval, out, i_out, max_steps,
+        set_piece(p, k, a, inputs, i_in)
+        left = max_steps - nfev // 12  # the budget bounds the whole call (a recorded input has a piece per sample)
+        if left <= 0:
+            return y, i_out, nfev, 3, k
+        y, _, h, i_out, nf, status, _, _ = event_segment(a, b, y, h, rtol, atol, t_eval, out, i_out, left,
                                                          C, p, work, None, watch, armed, act, 0.0, 0.0, 0.0, 0.0, n2)
         nfev += nf
         if status != 0:
@@ -109,7 +127,8 @@ def integrate(
     """Integrate the chain from x0 at t_eval[0] and sample the state at t_eval [s].
 
     Restarts exactly at the forcing's switching instants (all segments in one compiled
-    call). ``max_steps`` bounds each segment. Raises IntegrationError (with the samples
+    call). ``max_steps`` bounds the steps of the whole call (counted as 12 field calls each).
+    Raises IntegrationError (with the samples
     computed so far attached as ``.partial``) when the solution diverges.
     """
     t_eval = np.ascontiguousarray(t_eval, dtype=float)
@@ -120,10 +139,11 @@ def integrate(
     if x0.size != model.n_state:
         raise ValueError(f"x0 has {x0.size} entries, expected {model.n_state}")
     cuts, taus = model.forcing.segments(t0, tf)
+    inputs = model.forcing.input_pieces(cuts, model.n_links)
     out = np.full((t_eval.size, x0.size), np.nan)
     p = model.packed(0.0)
-    i_tau = base_size(model.n_links) - 4  # the tau_const slot of p
-    _, i_out, nfev, status, k = _segments(cuts, taus, x0, rtol, atol, t_eval, out, max_steps,
+    i_tau = drive_offset(model.n_links)  # the tau_const slot of p
+    _, i_out, nfev, status, k = _segments(cuts, taus, inputs, x0, rtol, atol, t_eval, out, max_steps,
                                           C, p, kernel_work(p), i_tau, state_token(x0.size))
     if status != 0:
         why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]

@@ -5,7 +5,8 @@ with alpha = psi_ddot held, M alpha = r and w = psi_dot, the column e of Q is
 
     d alpha / d p_e = M^{-1} (d r / d p_e - (d M / d p_e) alpha) = M^{-1} Q_e
 
-(the entries are listed in ``analytic.sensitivity``'s module docstring). Shared by the
+(the entries are listed in ``analytic.sensitivity``'s module docstring; the rotor coupling R_j
+and the joint-torque input A_i, B_i of ``analytic.layout`` as well). Shared by the
 general variational field (``sensitivity.sensitivity_field``) and the generated free ones
 (``_sensitivity_free``).
 """
@@ -66,3 +67,13 @@ def parameter_forces(t, x, p, acc, work, Q):
     Q[0, oF + 1] = np.sin(ph)
     Q[0, oF + 2] = p[oF + 1] * t * np.cos(ph)
     Q[0, oF + 3] = p[oF + 1] * np.cos(ph)
+    oR = oF + 4
+    for j in range(1, n):  # the rotor coupling R_j on M_{j-1,j}
+        Q[j - 1, oR + j] = -acc[j]
+        Q[j, oR + j] = -acc[j - 1]
+    oI = oR + n  # the joint-torque input Q_in = A + B (t - t_ref), while it is on
+    on = 1.0 if p[oI] != 0.0 else 0.0
+    dt = on * (t - p[oI + 1])
+    for i in range(n):
+        Q[i, oI + 2 + i] = on
+        Q[i, oI + 2 + n + i] = dt

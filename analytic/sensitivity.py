@@ -51,9 +51,9 @@ from .chain import Array
 from ._dop853_steps import error_norm
 from .dop853_wide import dense_coefficients_wide, error_norm_wide, stage_sum_wide
 from .dop853 import ONE, ZERO, C, N_STAGES, state_token, copy_into, copy_row, eval_dense_row, start_step, start_step_trial, step_factor
-from .dynamics import (ChainModel, base_size, force_jacobian, kernel_work, smooth_effects,
-                       work_size)
-from .integrate import IntegrationError
+from .dynamics import ChainModel, force_jacobian, kernel_work, smooth_effects, work_size
+from .integrate import IntegrationError, set_piece
+from .layout import base_size, base_size_nb, drive_offset, input_offset
 from .parameter_derivatives import parameter_forces
 from .kernel_select import rhs_sized, sensitivity_free_sized
 
@@ -95,7 +95,7 @@ def sensitivity_field(t, y, out, p, fx, V, m_p, rows, buf):
             rw = Rw[i, k]
             for c in range(m):
                 dS[n + i, c] += rp * S[k, c] + rw * S[n + k, c]
-    effects = fx is not None and p[1 + n * n + 4 * n + 4] != 0.0  # the effects switch (base_size(n))
+    effects = fx is not None and p[base_size_nb(n)] != 0.0  # the effects switch
     if m_p > 0 and not effects:
         parameter_forces(t, x, p, acc, work, Q)
         for r in range(rows.size):
@@ -265,12 +265,13 @@ def _segment(t0, t1, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, 
 
 
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, nogil=True)
-def _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, max_steps, p, fx, V, m_p, i_tau,
-              rows, buf, n2):
-    """All smooth pieces [cuts_k, cuts_k+1] (drive taus_k, d taus_k / d z = dtaus[k]), with the
-    switch jump of the sensitivities at each inner cut (column cut_col[k], d t_s / d z_col =
-    cut_dt[k]; cut_col -1: the instant depends on no unknown). Returns (i_out, n_fev, status,
-    failed piece or -1)."""
+def _segments(cuts, taus, dtaus, inputs, dinputs, cut_col, cut_dt, y0, rtol, atol, t_eval, out, max_steps, p, fx,
+              V, m_p, i_tau, rows, buf, n2):
+    """All smooth pieces [cuts_k, cuts_k+1] (drive taus_k, d taus_k / d z = dtaus[k]; joint-torque
+    input row inputs_k, d inputs_k / d z = dinputs[k] (2n x m_p; no rows: the input depends on no
+    unknown)), with the switch jump of the sensitivities at each inner cut (column cut_col[k],
+    d t_s / d z_col = cut_dt[k]; cut_col -1: the instant depends on no unknown). Returns (i_out,
+    n_fev, status, failed piece or -1)."""
     n = int(p[0])
     ns = 2 * n
     m = (y0.size - ns) // ns
@@ -280,6 +281,7 @@ def _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, m
     h = -1.0
     i_out = ZERO
     nfev = 0
+    i_in = i_tau + 4 + n  # the input block (``layout.input_offset``)
     for k in range(cuts.size - 1):
         a = cuts[k]
         b = cuts[k + 1]
@@ -293,9 +295,17 @@ def _segments(cuts, taus, dtaus, cut_col, cut_dt, y0, rtol, atol, t_eval, out, m
             for i in range(ns):
                 y[ns + i * m + c] += (fm[i] - fp[i]) * cut_dt[k]
         p[i_tau] = taus[k]
+        set_piece(p, k, a, inputs, i_in)
         for c in range(m_p):
             V[i_tau, c] = dtaus[k, c]
-        h, i_out, nf, status = _segment(a, b, y, h, rtol, atol, t_eval, out, i_out, max_steps, p, fx, V, m_p, rows,
+        if dinputs.shape[0] > 0:
+            for r in range(dinputs.shape[1]):
+                for c in range(m_p):
+                    V[i_in + 2 + r, c] = dinputs[k, r, c]
+        left = max_steps - nfev // N_STAGES  # the budget bounds the whole call (a piece per recorded sample)
+        if left <= 0:
+            return i_out, nfev, 3, k
+        h, i_out, nf, status = _segment(a, b, y, h, rtol, atol, t_eval, out, i_out, left, p, fx, V, m_p, rows,
                                        buf, n2)
         nfev += nf
         if status != 0:
@@ -321,7 +331,7 @@ class SensitivityRun:
     def __init__(self, model: ChainModel, t_eval: Array, m: int, dp_dz: Array | None = None,
                  dtau_dz: Array | None = None, cut_col: Array | None = None, cut_dt: Array | None = None,
                  rtol: float = 1e-10, atol: float = 1e-12, max_steps: int = 10_000_000,
-                 packed: Array | None = None) -> None:
+                 packed: Array | None = None, dinput_dz: Array | None = None) -> None:
         self.t_eval = np.ascontiguousarray(t_eval, dtype=float)
         n = model.n_links
         self.ns, self.m = 2 * n, int(m)
@@ -343,10 +353,17 @@ class SensitivityRun:
         self.cut_col = (np.full(self.cuts.size, -1, dtype=np.int64) if cut_col is None
                         else np.asarray(cut_col, dtype=np.int64))
         self.cut_dt = np.zeros(self.cuts.size) if cut_dt is None else np.asarray(cut_dt, dtype=float)
-        self.i_tau = base_size(n) - 4
+        self.i_tau = drive_offset(n)
+        self.inputs = model.forcing.input_pieces(self.cuts, n)
+        self.dinputs = (np.zeros((0, 0, max(self.m_p, 1))) if dinput_dz is None or not self.m_p
+                        else np.ascontiguousarray(dinput_dz, dtype=float))
+        if self.dinputs.shape[0] and self.dinputs.shape != (pieces, 2 * n, self.m_p):
+            raise ValueError(f"dinput_dz needs shape ({pieces}, {2 * n}, {self.m_p}), got {self.dinputs.shape}")
         self.fx = kernel_work(p)
-        self.rows = np.flatnonzero(np.any(V[:base_size(n)] != 0.0, axis=1)
-                                   | (np.arange(base_size(n)) == self.i_tau)).astype(np.int64)
+        varying = np.arange(base_size(n)) == self.i_tau
+        if self.dinputs.shape[0]:  # the input's rows are written per piece
+            varying[input_offset(n) + 2:base_size(n)] = True
+        self.rows = np.flatnonzero(np.any(V[:base_size(n)] != 0.0, axis=1) | varying).astype(np.int64)
         self.p, self.V, self.buf = p, V, sensitivity_buffers(p)
         self.n2 = state_token(self.ns)  # the kernels of this n only (``kernel_select``)
         self.rtol, self.atol, self.max_steps = float(rtol), float(atol), int(max_steps)
@@ -358,9 +375,9 @@ class SensitivityRun:
             raise ValueError(f"integrate_sensitivity needs x0 of 2n = {ns} entries and S0 of 2n rows (no drive lag)")
         y0 = np.concatenate([np.ravel(x0), np.ravel(S0)]).astype(float, copy=False)
         out = np.full((t_eval.size, y0.size), np.nan)
-        i_out, _, status, k = _segments(self.cuts, self.taus, self.dtaus, self.cut_col, self.cut_dt, y0, self.rtol,
-                                        self.atol, t_eval, out, self.max_steps, self.p, self.fx, self.V, self.m_p,
-                                        self.i_tau, self.rows, self.buf, self.n2)
+        i_out, _, status, k = _segments(self.cuts, self.taus, self.dtaus, self.inputs, self.dinputs, self.cut_col,
+                                        self.cut_dt, y0, self.rtol, self.atol, t_eval, out, self.max_steps, self.p,
+                                        self.fx, self.V, self.m_p, self.i_tau, self.rows, self.buf, self.n2)
         if status != 0:
             why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
             raise IntegrationError(f"sensitivity integration failed at t = {self.cuts[k]:.6g}..{self.cuts[k + 1]:.6g} s:"
@@ -373,7 +390,7 @@ class SensitivityRun:
 def integrate_sensitivity(model: ChainModel, x0: Array, S0: Array, t_eval: Array, dp_dz: Array | None = None,
                           dtau_dz: Array | None = None, cut_col: Array | None = None, cut_dt: Array | None = None,
                           rtol: float = 1e-10, atol: float = 1e-12, max_steps: int = 10_000_000,
-                          packed: Array | None = None) -> tuple[Array, Array]:
+                          packed: Array | None = None, dinput_dz: Array | None = None) -> tuple[Array, Array]:
     """States and sensitivities of the free chain at t_eval [s].
 
     Parameters
@@ -391,6 +408,8 @@ def integrate_sensitivity(model: ChainModel, x0: Array, S0: Array, t_eval: Array
     packed : the kernels' p to use instead of ``model.packed()``: the same model with the
         switches of effects whose coefficients are zero turned on (the term then adds
         exactly zero, but its d f / d p is evaluated; with the switch off it is not).
+    dinput_dz : (pieces, 2n, m_p) d (A, B) / d z of the joint-torque input on each piece of
+        ``segments`` (``forcing.input_pieces``; None: it depends on no unknown).
 
     Returns
     -------
@@ -404,5 +423,6 @@ def integrate_sensitivity(model: ChainModel, x0: Array, S0: Array, t_eval: Array
     if S0.ndim != 2 or x0.size != 2 * model.n_links:
         raise ValueError(f"integrate_sensitivity needs x0 of 2n = {2 * model.n_links} entries and S0 of 2n rows "
                          "(no drive lag)")
-    run = SensitivityRun(model, t_eval, S0.shape[1], dp_dz, dtau_dz, cut_col, cut_dt, rtol, atol, max_steps, packed)
+    run = SensitivityRun(model, t_eval, S0.shape[1], dp_dz, dtau_dz, cut_col, cut_dt, rtol, atol, max_steps, packed,
+                         dinput_dz)
     return run(x0, S0)

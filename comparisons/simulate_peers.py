@@ -25,7 +25,8 @@ import numpy as np
 
 from analytic import ChainModel
 from analytic._unrolled import rhs_free, rhs_into
-from analytic.dynamics import base_size, kernel_work
+from analytic.dynamics import kernel_work
+from analytic.layout import drive_offset
 
 Maker = Callable[[float], Callable[[], np.ndarray]]
 
@@ -96,7 +97,7 @@ def numbalsoda_makers(model: ChainModel, x0: np.ndarray, t_eval: np.ndarray) -> 
     p = model.packed(0.0)
     if kernel_work(p) is not None:
         return "the peers run the kernel without effects; this model has effects on"
-    i_tau = base_size(n) - 4
+    i_tau = drive_offset(n)
     cfunc = _kernel_cfunc(2 * n, p.size)  # kept alive by the closures below: fptr is its code
     fptr = cfunc.address
     # each segment's own time grid: its ends and the samples inside; a sample within 1 ns of

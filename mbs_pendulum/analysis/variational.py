@@ -48,11 +48,11 @@ from analytic.constrained import constrained_rhs
 from analytic.dop853 import state_token
 from analytic.dynamics import (
     ChainModel,
-    base_size,
     jacobian_with,
     kernel_work,
     smooth_effects,
 )
+from analytic.layout import drive_offset
 
 #: relative central-difference step of the constrained field's Jacobian
 FD_STEP = 1e-6
@@ -225,7 +225,7 @@ def check_model(model: ChainModel) -> None:
 
 def torque_index(n_links: int) -> int:
     """Index of the link-1 torque tau_const in the packed parameter vector."""
-    return base_size(n_links) - 4
+    return drive_offset(n_links)
 
 
 def forcing_cuts(model: ChainModel, a: float, b: float) -> tuple[np.ndarray, np.ndarray]:

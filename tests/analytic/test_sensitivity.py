@@ -7,6 +7,7 @@ import pytest
 
 from analytic import ChainModel, SquareWave, SwitchedForcing, integrate
 from analytic.dynamics import Effects, base_size, kernel_work
+from analytic.layout import drive_offset
 from analytic.dop853 import C, state_token
 from analytic.integrate import _segments
 from analytic.sensitivity import integrate_sensitivity
@@ -28,8 +29,9 @@ def _run(model: ChainModel, p: np.ndarray, x0: np.ndarray) -> np.ndarray:
     cuts, taus = model.forcing.segments(float(T[0]), float(T[-1]))
     out = np.full((T.size, x0.size), np.nan)
     pv = p.copy()
-    _segments(cuts, taus, x0, REFERENCE["rtol"], REFERENCE["atol"], T, out, 10**7, C, pv, kernel_work(pv),
-              base_size(model.n_links) - 4, state_token(x0.size))
+    inputs = model.forcing.input_pieces(cuts, model.n_links)
+    _segments(cuts, taus, inputs, x0, REFERENCE["rtol"], REFERENCE["atol"], T, out, 10**7, C, pv, kernel_work(pv),
+              drive_offset(model.n_links), state_token(x0.size))
     return out
 
 

@@ -18,15 +18,21 @@ def test_committed_module_is_up_to_date() -> None:
     assert MODULE_PATH.read_text() == module_source(), "run: python -m analytic.codegen"
 
 
+@pytest.mark.parametrize("driven", [False, True])
 @pytest.mark.parametrize("m_p", [0, 3])
 @pytest.mark.parametrize("n", [1, 2, 3, 4])
-def test_generated_field_equals_general(n: int, m_p: int) -> None:
+def test_generated_field_equals_general(n: int, m_p: int, driven: bool) -> None:
     """Random chains, states, sensitivity blocks and parameter directions (m_p columns of d p /
-    d z on random base rows, then the 2n state columns): the same x' and S' to round-off."""
-    rng = np.random.default_rng(10 * n + m_p)
+    d z on random base rows, then the 2n state columns): the same x' and S' to round-off;
+    ``driven``: with rotor couplings and a joint-torque input piece on (``analytic.layout``)."""
+    rng = np.random.default_rng(10 * n + m_p + 100 * driven)
     L = lumped_from_physical(random_chain(n, 200 + n))
     res = JointResistance(rng.uniform(0, 0.1, n), rng.uniform(1, 1000, n), rng.uniform(0, 1e-2, n))
-    p = ChainModel(L, res, SineForcing(0.7, 3.0, 0.2)).packed(0.0)
+    # couplings well inside the smallest eigenvalue of M(psi) over psi: M stays positive definite
+    small = min(np.linalg.eigvalsh(ChainModel(L, res).mass_matrix(rng.uniform(-7, 7, n)))[0] for _ in range(50))
+    coupling = np.concatenate([[0.0], rng.uniform(-0.2, 0.2, n - 1) * small]) if driven else None
+    piece = (float(rng.uniform(0, 50)), rng.normal(size=2 * n)) if driven else None
+    p = ChainModel(L, res, SineForcing(0.7, 3.0, 0.2), coupling_kgm2=coupling).packed(0.0, piece)
     ns, m = 2 * n, m_p + 2 * n
     V = np.zeros((p.size, max(m_p, 1)))
     rows = np.sort(rng.choice(base_size(n), size=min(6, base_size(n)), replace=False)).astype(np.int64)
