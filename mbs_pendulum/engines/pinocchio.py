@@ -144,6 +144,28 @@ class PinocchioChain:
         tau = pin.rnea(self.model, self.data, self._rel(psi), self._rel(omega), self._rel(alpha))
         return self._to_abs_force(np.array(tau, dtype=float, copy=True))
 
+    def forward_dynamics(self, psi: ArrayLike, omega: ArrayLike, tau_joint: ArrayLike,
+                         coupling_kgm2: ArrayLike | None = None) -> Array:
+        """Absolute accelerations alpha [rad/s^2] under joint torques tau_joint [N m] (motor j
+        between link j-1 and link j, Pinocchio's own joint torques): ABA, or with rotor
+        couplings R_j [kg m^2] (``effects.rotor_inertia``; M_abs gains R_j at (j-1, j))
+        (CRBA + T^T R T) q_ddot = tau - nle(q, q_dot): Pinocchio's ``armature`` is diagonal in
+        joint space and cannot hold the coupling, so it is added to CRBA's matrix here."""
+        q, v = self._rel(psi), self._rel(omega)
+        tau = np.asarray(tau_joint, dtype=float).reshape(self.n)
+        if coupling_kgm2 is None or not np.any(coupling_kgm2):
+            qdd = np.array(pin.aba(self.model, self.data, q, v, tau), dtype=float, copy=True)
+        else:
+            M = np.array(pin.crba(self.model, self.data, q), dtype=float, copy=True)
+            M = np.triu(M) + np.triu(M, 1).T
+            R = np.zeros((self.n, self.n))
+            c = np.asarray(coupling_kgm2, dtype=float)
+            for j in range(1, self.n):
+                R[j - 1, j] = R[j, j - 1] = c[j]
+            nle = np.array(pin.nonLinearEffects(self.model, self.data, q, v), dtype=float, copy=True)
+            qdd = np.linalg.solve(M + self._T.T @ R @ self._T, tau - nle)
+        return self._T @ qdd
+
     def joint_reaction_forces(self, psi: ArrayLike, omega: ArrayLike, alpha: ArrayLike) -> Array:
         """(N, 2) planar force [N], world frame, that link i-1 (or the frame) exerts on link i at joint i.
 

@@ -33,7 +33,7 @@ from typing import Any, Callable
 
 import exudyn as exu
 import numpy as np
-from exudyn.itemInterface import NodeGenericODE2, ObjectKinematicTree, SensorNode
+from exudyn.itemInterface import NodeGenericODE2, ObjectGenericODE2, ObjectKinematicTree, SensorNode
 from numpy.typing import ArrayLike
 
 from analytic import (
@@ -154,6 +154,13 @@ class ExudynChain:
             ))
             for v in (ot.Coordinates, ot.Coordinates_t, ot.Coordinates_tt)
         ]
+        self._rotor = None  # the rotor couplings' constant mass matrix (``forces``), if any
+        if model.coupling_kgm2 is not None:
+            self._rotor = mbs.AddObject(ObjectGenericODE2(
+                nodeNumbers=[self._node], massMatrix=exu.MatrixContainer(_rotor_mass(model)),
+                stiffnessMatrix=exu.MatrixContainer(np.zeros((n, n))),
+                dampingMatrix=exu.MatrixContainer(np.zeros((n, n))),
+            ))
         self._add_items()
         mbs.Assemble()
         self._settings = self._make_settings()
@@ -192,9 +199,11 @@ class ExudynChain:
         rebuild of the system).
         """
         effects = EffectParameters.from_model(model)
-        if model.n_links != self.n_links:
+        if model.n_links != self.n_links or (model.coupling_kgm2 is None) != (self._rotor is None):
             self._build(model, physical)
             return
+        if self._rotor is not None:
+            self.mbs.SetObjectParameter(self._rotor, "massMatrix", exu.MatrixContainer(_rotor_mass(model)))
         same_lumped = model.lumped is self.model.lumped
         if physical is None:
             physical = self.physical if same_lumped else physical_from_lumped(model.lumped)
@@ -303,13 +312,33 @@ class ExudynChain:
         solver.ComputeODE2RHS(self.mbs)
         return np.linalg.solve(np.asarray(solver.GetSystemMassMatrix()), np.asarray(solver.GetSystemResidual()))
 
-    def _set_segment(self, a: float, b: float, tau: float, h0: float) -> None:
-        """Solver span [a, b] [s], jointForceVector (tau, 0, ...) [N m], first step h0 [s]."""
-        self.mbs.SetObjectParameter(self._tree, "jointForceVector", [float(tau)] + [0.0] * (self.n_links - 1))
+    def _set_segment(self, a: float, b: float, tau: float, h0: float, piece: Array | None = None) -> None:
+        """Solver span [a, b] [s], jointForceVector (tau, 0, ...) [N m], first step h0 [s]; with
+        ``piece`` = (A, B) of a joint-torque input (``forcing.input_pieces``), its joint
+        torques T^T A joined to the force vector and the slope T^T B (t - a) in the user function."""
+        n = self.n_links
+        force = np.zeros(n)
+        force[0] = tau
+        slope = np.zeros(n)
+        if piece is not None and piece.size:
+            force += np.cumsum(piece[n - 1::-1])[::-1]  # tau = T^T Q: sum_{i >= j} Q_i
+            slope = np.cumsum(piece[:n - 1:-1])[::-1]
+        self.mbs.SetObjectParameter(self._tree, "jointForceVector", [float(v) for v in force])
+        if np.any(slope) or np.any(self._force.slope):
+            self._set_slope(slope, a)
         ti = self._settings.timeIntegration
         ti.startTime = a
         ti.endTime = b
         ti.initialStepSize = min(h0, b - a)
+
+    def _set_slope(self, slope: Array, t_ref: float) -> None:
+        """The input's slope on the tree's coordinates [N m/s] from t_ref [s] (``forces``)."""
+        self._force.slope, self._force.t_ref = [float(v) for v in slope], float(t_ref)
+        for fn in (self._symbolic_force, self._active_symbolic):
+            if fn is not None:
+                for j, b in enumerate(self._force.slope):
+                    fn.variables[f"inB{j}"].SetValue(b)
+                fn.variables["inT"].SetValue(self._force.t_ref)
 
     def rhs(self, t: float, x: ArrayLike) -> Array:
         """dx/dt = (psi_dot, psi_ddot) [rad/s, rad/s^2] of the ENGINE's model at time t [s] and
@@ -324,7 +353,8 @@ class ExudynChain:
         if self._lag_on:
             self._set_lag_transient(float(t), float(x[2 * n] - self._drive_steady(t, tau_seg)))
         self._set_initial_state(relative_from_absolute(x[:n]), relative_from_absolute(x[n:2 * n]))
-        self._set_segment(float(t), float(t) + 1.0, tau_seg, 1e-4)
+        piece = self.model.forcing.input_pieces(np.array([float(t), float(t)]), n)[0]
+        self._set_segment(float(t), float(t) + 1.0, tau_seg, 1e-4, piece)
         if not self._solver.InitializeSolver(self.mbs, self._settings):
             raise RuntimeError("Exudyn: InitializeSolver failed")
         try:
@@ -338,10 +368,11 @@ class ExudynChain:
             out = np.append(out, (me - x[2 * n]) / self._effects.lag_s)  # type: ignore[union-attr]
         return out
 
-    def _run_segment(self, a: float, b: float, tau: float, h0: float) -> SegmentRecord:
-        """One solver run on [a, b] with jointForceVector (tau, 0, ...); start from the initial state."""
+    def _run_segment(self, a: float, b: float, tau: float, h0: float, piece: Array | None = None) -> SegmentRecord:
+        """One solver run on [a, b] with jointForceVector (tau, 0, ...) and the input's ``piece``
+        (``_set_segment``); start from the initial state."""
         mbs, s, solver = self.mbs, self._settings, self._solver
-        self._set_segment(a, b, tau, h0)
+        self._set_segment(a, b, tau, h0, piece)
         if not solver.InitializeSolver(mbs, s):
             raise IntegrationError(f"Exudyn: InitializeSolver failed at t = {a:.6g} s")
         a0 = self._initial_acceleration()
@@ -399,10 +430,11 @@ class ExudynChain:
         out = np.full((t_eval.size, x0.size), np.nan)
         out[t_eval == t0] = x0
         cuts = np.concatenate([[t0], forcing.switch_times(t0, tf), [tf]])
+        inputs = forcing.input_pieces(cuts, n)
         self._set_initial_state(relative_from_absolute(x0[:n]), relative_from_absolute(x0[n:2 * n]))
         tau_m = float(x0[2 * n]) if lag else 0.0
         h0, n_fev = 1e-4, 0
-        for a, b in zip(cuts[:-1], cuts[1:]):
+        for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
             if not b > a:
                 continue
             tau_seg = forcing.segment_value(a, b)
@@ -410,7 +442,7 @@ class ExudynChain:
                 c = tau_m - float(self._drive_steady(a, tau_seg))
                 self._set_lag_transient(float(a), c)
             try:
-                rec = self._run_segment(float(a), float(b), tau_seg, h0)
+                rec = self._run_segment(float(a), float(b), tau_seg, h0, inputs[k])
                 self._continue_from_end(b)
             except (IntegrationError, RuntimeError, exu.ExudynError) as exc:
                 raise with_partial(IntegrationError(str(exc)), t_eval, out, n_fev) from exc
@@ -448,3 +480,15 @@ class ExudynChain:
         if not (np.all(np.isfinite(q_end)) and np.all(np.isfinite(q_t_end))):
             raise IntegrationError(f"Exudyn: non-finite state at t = {b:.6g} s")
         self._set_initial_state(q_end, q_t_end)
+
+
+def _rotor_mass(model: ChainModel) -> Array:
+    """T^T R T [kg m^2]: the rotor couplings R of the mass matrix on the absolute angles
+    (``effects.rotor_inertia``) on the tree's relative coordinates (psi = T q)."""
+    n = model.n_links
+    R = np.zeros((n, n))
+    c = model.coupling_kgm2
+    for j in range(1, n):
+        R[j - 1, j] = R[j, j - 1] = c[j]
+    T = np.tril(np.ones((n, n)))
+    return T.T @ R @ T

@@ -214,9 +214,9 @@ class ExudynContactChain(ExudynChain):
         self._max_step_s = max_step_s
         super().__init__(model, physical, symbolic=symbolic, rtol=rtol, atol=atol)
 
-    def _set_segment(self, a: float, b: float, tau: float, h0: float) -> None:
+    def _set_segment(self, a: float, b: float, tau: float, h0: float, piece: np.ndarray | None = None) -> None:
         """As the base, with the largest step limited to max_step_s (numberOfSteps = span / h_max)."""
-        super()._set_segment(a, b, tau, h0)
+        super()._set_segment(a, b, tau, h0, piece)
         if self._max_step_s is not None:
             self._settings.timeIntegration.numberOfSteps = max(1, int(math.ceil((b - a) / self._max_step_s)))
 

@@ -61,6 +61,16 @@ so with a bearing term on the whole user function is the Python one (``symbolic`
 Forcing asymmetry (``asymmetry_nm`` of the square wave / recorded control) is part of the
 piecewise-constant level tau_seg = ``segment_value`` and needs nothing else.
 
+Recorded joint torques (``analytic.joint_torque``): the solver restarts at every sample; on a
+piece from t_ref the input is affine, Q_in = A + B (t - t_ref) on the absolute angles, which
+on the tree's coordinates is tau = T^T Q_in (the joint torques themselves): its value at t_ref
+joins the jointForceVector and its slope T^T B is the user function's term
+Q_j += slope_j (t - t_ref) (named variables, set per piece).
+
+Rotor inertia (``effects.rotor_inertia``): the constant couplings R of the mass matrix on the
+absolute angles are an ``ObjectGenericODE2`` on the tree's node with the mass matrix T^T R T
+(relative coordinates, psi = T q), which the engine adds to the tree's own.
+
 Gas load (``ChainModel.loads``, ``analytic.gas_load``): its generalised forces on the absolute
 angles Q_i = F(p(theta, V)) l_i sin psi_i (Q_3 = -F delta cos psi_3 with a pin offset, and the
 crank's load torque), evaluated at psi = cumsum(q), map to the tree's coordinates like a link
@@ -102,6 +112,11 @@ class ForceParameters:
     eps_s: list[float]
     viscous_nms: list[float]
     sine: tuple[float, float, float] = (0.0, 0.0, 0.0)  # (q_s [N m], omega_s [rad/s], phi_s [rad])
+    #: the joint-torque input's slope on the current piece, on the tree's coordinates q [N m/s],
+    #: and the piece's start t_ref [s]: Q_j += slope_j (t - t_ref) (its value at t_ref is the
+    #: tree's jointForceVector; ``analytic.joint_torque``)
+    slope: list[float] = field(default_factory=list)
+    t_ref: float = 0.0
 
     @classmethod
     def from_model(cls, model: ChainModel) -> "ForceParameters":
@@ -113,13 +128,14 @@ class ForceParameters:
             q, w, ph = DRIVE_LAG.steady_sine(float(q), float(w), float(ph), lag)
         return cls(
             [float(v) for v in r.dry_torque_nm], [float(v) for v in r.eps_s],
-            [float(v) for v in r.viscous_nms], (float(q), float(w), float(ph)),
+            [float(v) for v in r.viscous_nms], (float(q), float(w), float(ph)), [0.0] * model.n_links,
         )
 
     def assign(self, other: "ForceParameters") -> None:
         """Copy other's values into this instance (user functions hold a reference to it)."""
         self.dry_torque_nm, self.eps_s, self.viscous_nms = other.dry_torque_nm, other.eps_s, other.viscous_nms
         self.sine = other.sine
+        self.slope, self.t_ref = list(other.slope), other.t_ref
 
     def values(self) -> dict[str, float]:
         """Named scalar values, the keys of the symbolic variables."""
@@ -129,6 +145,9 @@ class ForceParameters:
             out[f"eps{j}"] = self.eps_s[j]
             out[f"c{j}"] = self.viscous_nms[j]
         out["qs"], out["ws"], out["phis"] = self.sine
+        for j, b in enumerate(self.slope):
+            out[f"inB{j}"] = b
+        out["inT"] = self.t_ref
         return out
 
 

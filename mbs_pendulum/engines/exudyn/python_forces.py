@@ -27,9 +27,18 @@ def python_force_function(p: ForceParameters) -> Callable[..., list[float]]:
         qs, ws, phis = p.sine
         if qs != 0.0:
             out[0] += qs * sin(ws * t + phis)
+        _add_input_slope(p, t, out)
         return out
 
     return force
+
+
+def _add_input_slope(p: ForceParameters, t: float, out: list[float]) -> None:
+    """The joint-torque input's slope term slope_j (t - t_ref) on the current piece (``forces``)."""
+    dt = t - p.t_ref
+    for j, b in enumerate(p.slope):
+        if b != 0.0:
+            out[j] += b * dt
 
 
 def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: Any) -> Callable[..., list[float]]:
@@ -76,6 +85,7 @@ def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: 
             out[0] += qs * sin(ws * t + phis)
         if e.lag:
             out[0] += DRIVE_LAG.transient(e.lag_c, e.lag_a, 1.0 / e.lag_s, t, MATH_OPS)
+        _add_input_slope(p, t, out)
         return out
 
     def force(mbs: Any, t: float, itemNumber: int, q: list[float], q_t: list[float]) -> list[float]:

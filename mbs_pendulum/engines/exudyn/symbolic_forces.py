@@ -50,6 +50,7 @@ class SymbolicForce:
                 -(v[f"T{j}"] * k2p * esym.atan(v[f"eps{j}"] * q_t[j]) + v[f"c{j}"] * q_t[j]) for j in range(n)
             ]
             terms[0] = terms[0] + v["qs"] * esym.sin(v["ws"] * t + v["phis"])
+            terms = [terms[j] + v[f"inB{j}"] * (t - v["inT"]) for j in range(n)]  # the input's slope (``forces``)
             if e is not None:
                 if e.load:
                     raise ValueError("load-dependent friction needs the Python user function")
