@@ -1,15 +1,18 @@
 """Reader and writer of experiment folders (see shared/data-format.md).
 
 A folder holds ``experiments.yaml`` (the manifest) and one CSV per run with columns
-``t`` [s], optional ``u`` (control signal in {-1, 0, 1}), ``psi1..psiN`` [rad] and
-optional ``omega1..omegaN`` [rad/s]; ``#`` comment lines may precede the header.
-Every defect is reported as a ``DataError`` naming the file, line and column.
+``t`` [s], optional ``u`` (control signal in {-1, 0, 1}), ``psi1..psiN`` [rad],
+optional ``omega1..omegaN`` [rad/s], and on rigs driven by motors the measured joint torques
+``tau1..tauN`` [N m] of the joints that have a motor (``tau_j`` acts between link j-1 and
+link j, +tau_j on link j) and optionally the commanded ones ``tau_cmd1..tau_cmdN``; ``#``
+comment lines may precede the header. Every defect is reported as a ``DataError`` naming
+the file, line and column.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +27,9 @@ Array = np.ndarray
 
 @dataclass
 class Run:
-    """One recorded run: t [s], psi [rad] (n_samples, n), optional omega [rad/s] and u."""
+    """One recorded run: t [s], psi [rad] (n_samples, n), optional omega [rad/s], u, and the
+    measured joint torques ``tau`` [N m] (n_samples, n; 0 in the columns of joints without a
+    motor, ``tau_joints`` lists the 1-based joints that have one) and commanded ``tau_cmd``."""
 
     name: str
     t: Array
@@ -34,10 +39,39 @@ class Run:
     kind: str = "free"
     frequency_hz: float | None = None
     file: str = ""
+    tau: Array | None = None
+    tau_joints: tuple[int, ...] = ()
+    tau_cmd: Array | None = None
 
     @property
     def n_links(self) -> int:
         return int(self.psi.shape[1])
+
+    @property
+    def torque_driven(self) -> bool:
+        """The run carries measured joint torques (``tau`` columns)."""
+        return self.tau is not None
+
+    def uniform(self, rtol: float = 0.01) -> "Run":
+        """This run on a uniform time grid at its median step (itself if no step differs from
+        it by more than rtol): angles by a cubic spline, velocities and torques linearly, u held
+        from each sample. For the methods that need equal steps (the equation-error start, the
+        weak form, filters); fits and predictions keep the recorded times."""
+        d = np.diff(self.t)
+        dt = float(np.median(d))
+        if np.max(np.abs(d - dt)) <= rtol * dt:
+            return self
+        from scipy.interpolate import CubicSpline
+
+        k = int(np.floor((self.t[-1] - self.t[0]) / dt + 1e-9))
+        t = self.t[0] + dt * np.arange(k + 1)
+
+        def lin(x: Array | None) -> Array | None:
+            return None if x is None else np.column_stack([np.interp(t, self.t, x[:, j]) for j in range(x.shape[1])])
+
+        u = None if self.u is None else self.u[np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, None)]
+        return replace(self, t=t, psi=CubicSpline(self.t, self.psi, axis=0)(t), omega=lin(self.omega), u=u,
+                       tau=lin(self.tau), tau_cmd=lin(self.tau_cmd))
 
 
 @dataclass
@@ -52,6 +86,28 @@ class ExperimentSet:
     alpha: float | None = None
     rig: str = ""
     manifest: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def torque_driven(self) -> bool:
+        """Some run carries measured joint torques: they drive the model (``tau`` columns)."""
+        return any(r.torque_driven for r in self.runs)
+
+    @property
+    def torque_joints(self) -> tuple[int, ...]:
+        """The 1-based joints with a measured torque in some run."""
+        return tuple(sorted({j for r in self.runs for j in r.tau_joints}))
+
+    @property
+    def input_description(self) -> str:
+        """Which recorded input drives the model (for reports): the joint torques where the
+        runs carry them (also beside a ``u`` column), else the square-wave control, else none."""
+        if self.torque_driven:
+            cols = ", ".join(f"tau{j}" for j in self.torque_joints)
+            also = " (the u column is recorded too and not used)" if any(r.u is not None for r in self.runs) else ""
+            return f"measured joint torques {cols} on joints {', '.join(map(str, self.torque_joints))}{also}"
+        if self.amplitude_nm is not None:
+            return f"the recorded control u x q = {self.amplitude_nm:g} N m on link 1"
+        return "none (free swing)"
 
 
 def _parse_float(text: str, file: str, line: int, column: str) -> float:
@@ -106,6 +162,11 @@ def read_run_csv(path: str | Path, links: int | None = None, require_u: bool = F
         for c in omega_cols:
             if c not in header:
                 raise DataError(file, "missing column (omega columns must come for every link)", header_line, c)
+    for prefix in ("tau", "tau_cmd"):  # a joint torque names a joint of the chain
+        for h in header:
+            if h.startswith(prefix) and h[len(prefix):].isdigit() and not 1 <= int(h[len(prefix):]) <= n:
+                raise DataError(file, f"names joint {int(h[len(prefix):])}, the chain has {n} (joints 1..{n})",
+                                header_line, h)
     rows: list[list[float]] = []
     line_numbers: list[int] = []
     for k in range(header_line + 1, len(lines) + 1):
@@ -135,11 +196,27 @@ def read_run_csv(path: str | Path, links: int | None = None, require_u: bool = F
     return cols
 
 
+def joint_columns(cols: dict[str, Array], prefix: str, n: int) -> tuple[Array | None, tuple[int, ...]]:
+    """The columns ``<prefix>1..<prefix>n`` of a run as (samples, n) with 0 where a joint has
+    none, and the 1-based joints that have one; (None, ()) without any."""
+    joints = tuple(j for j in range(1, n + 1) if f"{prefix}{j}" in cols)
+    if not joints:
+        return None, ()
+    size = next(iter(cols.values())).size
+    out = np.zeros((size, n))
+    for j in joints:
+        out[:, j - 1] = cols[f"{prefix}{j}"]
+    return out, joints
+
+
 def run_from_columns(name: str, cols: dict[str, Array], **meta: Any) -> Run:
     n = sum(1 for h in cols if h.startswith("psi") and h[3:].isdigit())
     psi = np.column_stack([cols[f"psi{k}"] for k in range(1, n + 1)])
     omega = np.column_stack([cols[f"omega{k}"] for k in range(1, n + 1)]) if "omega1" in cols else None
-    return Run(name=name, t=cols["t"], psi=psi, omega=omega, u=cols.get("u"), **meta)
+    tau, joints = joint_columns(cols, "tau", n)
+    tau_cmd, _ = joint_columns(cols, "tau_cmd", n)
+    return Run(name=name, t=cols["t"], psi=psi, omega=omega, u=cols.get("u"), tau=tau, tau_joints=joints,
+               tau_cmd=tau_cmd, **meta)
 
 
 #: the kinds of run a manifest may list
@@ -192,14 +269,18 @@ def read_experiments(folder: str | Path) -> ExperimentSet:
 
 
 def write_run_csv(path: str | Path, t: Array, psi: Array, omega: Array | None = None, u: Array | None = None,
-                  comment: str | None = None) -> None:
-    """Write one run in the data format (t, u, psi1..N, omega1..N), 10 significant digits."""
+                  comment: str | None = None, tau: dict[str, Array] | None = None) -> None:
+    """Write one run in the data format (t, u, psi1..N, omega1..N, then the ``tau`` columns by
+    name, e.g. {"tau1": ..., "tau_cmd1": ...} [N m]), 10 significant digits."""
     n = psi.shape[1]
     header = ["t"] + (["u"] if u is not None else []) + [f"psi{k}" for k in range(1, n + 1)]
     cols = [t] + ([u] if u is not None else []) + [psi[:, k] for k in range(n)]
     if omega is not None:
         header += [f"omega{k}" for k in range(1, n + 1)]
         cols += [omega[:, k] for k in range(n)]
+    for name, values in (tau or {}).items():
+        header.append(name)
+        cols.append(np.asarray(values, float))
     data = np.column_stack(cols)
     fmt = ["%.10g"] * data.shape[1]
     if u is not None:

@@ -14,9 +14,11 @@ Protocols (the RMS angle error [rad] is reported per run and over all scored sam
   on a chaotic rig, where one open-loop run over the record measures the Lyapunov time
   more than the model.
 
-The drive is the recorded control with its switches placed inside the sample intervals
-that show them (``ident.drive_timing``, default) or held from each sample ("zoh"), times
-the manifest's amplitude, plus the model's asymmetry; the model's sensor offsets apply.
+The drive is the run's measured joint torques where it has them (interpolated between its
+samples through the model's motor model: ``torque_model``), else the recorded control with
+its switches placed inside the sample intervals that show them (``ident.drive_timing``,
+default) or held from each sample ("zoh"), times the manifest's amplitude, plus the model's
+asymmetry; the model's sensor offsets apply.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from analytic import ChainModel, IntegrationError, NoForcing, integrate
+from analytic.joint_torque import JointTorqueInput
 
 from .config import ChainConfig, build_config, load_config
 from .data import ExperimentSet, Run
@@ -73,8 +76,31 @@ def load_model(path: str | Path, links: int | None = None) -> ChainConfig:
     return load_config(path)
 
 
-def model_for_run(cfg: ChainConfig, run: Run, amplitude_nm: float | None, drive_timing: str = "estimated") -> ChainModel:
+def torque_model(cfg: ChainConfig, t_s: np.ndarray, tau_nm: np.ndarray) -> ChainModel:
+    """cfg's model driven by a record of joint torques tau_nm (samples, n) [N m] at t_s [s],
+    through the config's motor model (``ChainConfig.torque_drive``). A model written without
+    one (forcing ``none``: a published or data-start model) takes gain 1, no offset, and its
+    motor lag, if any, as the record's filter (``effects.motor_lag``), not as a drive state."""
+    from analytic.joint_torque import TorqueDrive
+
     m = cfg.model
+    drive, effects = cfg.torque_drive, m.effects
+    if drive is None:
+        lag = float(getattr(effects, "motor_lag_s", 0.0) or 0.0)
+        drive = TorqueDrive(lag_s=lag)
+        if lag > 0.0:
+            effects = effects.replaced(motor_lag_s=None)
+    forcing = JointTorqueInput.from_record(t_s, tau_nm, drive)
+    return ChainModel(m.lumped, m.resistance, forcing, effects, m.loads, m.coupling_kgm2)
+
+
+def model_for_run(cfg: ChainConfig, run: Run, amplitude_nm: float | None, drive_timing: str = "estimated") -> ChainModel:
+    """cfg's model driven by run's record: its joint torques where it has them
+    (``torque_model``), else its control u x amplitude_nm (switches placed by ``drive_timing``),
+    else none."""
+    m = cfg.model
+    if run.tau is not None:
+        return torque_model(cfg, run.t, run.tau)
     if run.u is None or amplitude_nm is None:
         forcing = NoForcing()
     else:
@@ -83,7 +109,7 @@ def model_for_run(cfg: ChainConfig, run: Run, amplitude_nm: float | None, drive_
         switch_s, levels = drive_switches(run.t, run.u, run.frequency_hz if run.kind != "free" else None,
                                           drive_timing)
         forcing = SwitchedForcing(switch_s, levels, amplitude_nm, getattr(m.forcing, "asymmetry_nm", 0.0))
-    return ChainModel(m.lumped, m.resistance, forcing, m.effects)
+    return ChainModel(m.lumped, m.resistance, forcing, m.effects, coupling_kgm2=m.coupling_kgm2)
 
 
 def predict_run(cfg: ChainConfig, run: Run, amplitude_nm: float | None, ic_window_s: float | None = None,

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from analytic import IntegrationError, Trajectory, energy
+from analytic.joint_torque import JointTorqueInput
 
 from .config import ChainConfig
 from .engines import ENGINES, EngineRun, engine
@@ -45,6 +46,8 @@ class RunResult:
     events: "EventLog | None" = None
     in_contact: np.ndarray | None = None
     contact_names: list[str] = field(default_factory=list)
+    #: a recorded joint-torque drive: the torques on the joints [N m] (samples, n), else None
+    joint_torques_nm: np.ndarray | None = None
 
     @property
     def n_links(self) -> int:
@@ -101,8 +104,9 @@ def simulate(config: ChainConfig, backend: str | None = None, progress: bool = F
     f = config.model.forcing
     u = np.array([f.control(t) for t in traj.t])
     tau = np.array([f.value(t) for t in traj.t])
+    joint = f.joint_torques(traj.t) if isinstance(f, JointTorqueInput) else None
     return RunResult(config.name, backend, traj.t, traj.psi.copy(), traj.omega.copy(), u, tau, wall, traj.n_fev,
-                     result.events, result.in_contact, [c.name for c in config.limiters])
+                     result.events, result.in_contact, [c.name for c in config.limiters], joint)
 
 
 def write_run(result: RunResult, config: ChainConfig, out: str | Path) -> Path:
@@ -113,9 +117,13 @@ def write_run(result: RunResult, config: ChainConfig, out: str | Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     stem = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in result.name) or "run"
     csv = out / f"{stem}.csv"
-    forced = config.spec.forcing.type != "none"
+    torques = result.joint_torques_nm
+    forced = config.spec.forcing.type != "none" and torques is None
+    tau = None if torques is None else {f"tau{j + 1}": torques[:, j] for j in range(torques.shape[1])
+                                        if np.any(torques[:, j] != 0.0)}
     write_run_csv(csv, result.t, result.psi, result.omega, result.u.astype(int) if forced else None,
-                  comment=f"simulated by mbs-pendulum ({result.backend}) from {config.source}")
+                  comment=f"simulated by mbs-pendulum ({result.backend}) from {config.source}"
+                  + ("; tau: the torques on the joints (after the model's motor model)" if tau else ""), tau=tau)
     fspec = config.spec.forcing
     entry: dict = {"name": stem, "file": csv.name, "kind": "periodic" if forced else "free"}
     if getattr(fspec, "frequency_hz", None) is not None or getattr(fspec, "omega_rad_s", None) is not None:

@@ -34,6 +34,7 @@ from analytic import (
 )
 from analytic.dynamics import Effects
 from analytic.forcing import Forcing
+from analytic.joint_torque import JointTorqueInput, TorqueDrive
 
 from ..errors import ConfigError, DataError
 from ..effects.base import per_index
@@ -47,6 +48,7 @@ from .schema import (
     PAPER_TORQUE,
     ConfigSpec,
     ContactModelSpec,
+    JointTorqueSpec,
     LumpedSpec,
     RecordedSpec,
     ResistanceSpec,
@@ -72,6 +74,14 @@ class ChainConfig:
     sensor_offset_rad: np.ndarray | None = None
     #: analytic.limiters.Contact objects of the `limiters:` list (empty: no limiters)
     limiters: list = field(default_factory=list)
+    #: how recorded joint torques become the torques on the links (gain, offset, lag,
+    #: interpolation; ``analytic.joint_torque``): set when the forcing is ``joint_torque``
+    torque_drive: TorqueDrive | None = None
+
+    def torque_input(self, t_s: np.ndarray, tau_nm: np.ndarray) -> JointTorqueInput:
+        """The model's input from a torque record tau_nm (samples, n) at t_s [s]: through this
+        config's motor model (``torque_drive``; gain 1, no offset, no lag where it has none)."""
+        return JointTorqueInput.from_record(t_s, tau_nm, self.torque_drive or TorqueDrive())
 
     @property
     def n_links(self) -> int:
@@ -131,6 +141,23 @@ def _resistance(spec: ResistanceSpec, n: int, source: str | None) -> JointResist
     return JointResistance(T * f_t, eps, c * f_c)
 
 
+def _torque_record(spec: JointTorqueSpec, n_links: int, source: str | None, base: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(t [s], tau (samples, n) [N m]) of a joint_torque forcing's file."""
+    from ..data import joint_columns, read_run_csv
+
+    path = Path(str(spec.file))
+    if not path.is_absolute():
+        path = base / path
+    try:
+        cols = read_run_csv(path, links=n_links)
+    except DataError as exc:
+        raise ConfigError("forcing.file", str(exc), source) from None
+    tau, joints = joint_columns(cols, "tau", n_links)
+    if tau is None:
+        raise ConfigError("forcing.file", f"{path}: no joint torque column (tau1 .. tau{n_links})", source)
+    return cols["t"], tau
+
+
 def _forcing(spec: Any, n_links: int, source: str | None, base: Path) -> Forcing:
     if isinstance(spec, SquareSpec):
         return SquareWave(spec.amplitude_nm, spec.omega, spec.phase_rad, spec.duty, spec.asymmetry_nm)
@@ -150,9 +177,9 @@ def _forcing(spec: Any, n_links: int, source: str | None, base: Path) -> Forcing
     return NoForcing()
 
 
-def _effects(spec: Any, lumped: LumpedChain, physical: PhysicalChain | None,
-             source: str | None) -> tuple[Effects, PhysicalChain | None, np.ndarray | None]:
-    """Effects for the kernels, the physical chain if an effect needed one, sensor offsets:
+def _effects(spec: Any, lumped: LumpedChain, physical: PhysicalChain | None, source: str | None):
+    """The effects' build context (``effects.BuildContext``): kernel fields, the physical chain
+    if an effect needed one, sensor offsets, rotor couplings, the torque drive's motor model:
     every effect of the registry with a block under ``effects:`` builds its own part."""
     from ..effects import REGISTRY, BuildContext
 
@@ -161,7 +188,7 @@ def _effects(spec: Any, lumped: LumpedChain, physical: PhysicalChain | None,
         block = getattr(spec, name, None) if effect.spec is not None else None
         if block is not None:
             effect.build(block, ctx)
-    return Effects(ctx.n, **ctx.kernel), ctx.physical, ctx.sensor_offset
+    return ctx
 
 
 def build_config(raw: Any, source: str | None = None, base: Path | None = None) -> ChainConfig:
@@ -198,7 +225,23 @@ def build_config(raw: Any, source: str | None = None, base: Path | None = None) 
     n = lumped.n_links
     resistance = _resistance(spec.resistance, n, source)
     forcing = _forcing(spec.forcing, n, source, base)
-    effects, physical, sensor_offset = _effects(spec.effects, lumped, physical, source)
+    ctx = _effects(spec.effects, lumped, physical, source)
+    physical, sensor_offset = ctx.physical, ctx.sensor_offset
+    if ctx.inertia_diag is not None:  # a rotor given physically: its diagonal joins B (and J about the COM)
+        lumped = LumpedChain(lumped.K + np.diag(ctx.inertia_diag), lumped.M, lumped.gravity_mps2)
+        if physical is not None:
+            physical = PhysicalChain(physical.mass_kg, physical.com_m, physical.inertia_com_kgm2 + ctx.inertia_diag,
+                                     physical.length_m, physical.gravity_mps2)
+    torque_drive = None
+    if isinstance(spec.forcing, JointTorqueSpec):  # the motor model of the recorded torques
+        torque_drive = TorqueDrive(ctx.drive.get("gain"), ctx.drive.get("offset_nm"),
+                                   float(ctx.kernel.pop("motor_lag_s", 0.0) or 0.0), spec.forcing.interpolation)
+        if spec.forcing.file is not None:
+            forcing = JointTorqueInput.from_record(*_torque_record(spec.forcing, n, source, base), torque_drive)
+    elif ctx.drive:
+        name = "torque_gain" if "gain" in ctx.drive else "torque_offset"
+        raise ConfigError(f"effects.{name}", "acts on recorded joint torques: needs forcing.type joint_torque", source)
+    effects = Effects(ctx.n, **ctx.kernel)
     init = spec.initial
     psi = np.zeros(n)
     if init.psi_rad is not None or init.psi_deg is not None:
@@ -230,8 +273,12 @@ def build_config(raw: Any, source: str | None = None, base: Path | None = None) 
     n_samples = int(round(samples)) + 1
     t_eval = sim.t_start_s + np.arange(n_samples) / sim.sample_rate_hz
     t_eval[-1] = min(t_eval[-1], sim.t_end_s)
+    try:
+        model = ChainModel(lumped, resistance, forcing, effects, loads, ctx.coupling)
+    except ValueError as exc:
+        raise ConfigError("effects.rotor_inertia", str(exc), source) from None
     return ChainConfig(
-        name=spec.name, model=ChainModel(lumped, resistance, forcing, effects, loads), physical=physical,
+        name=spec.name, model=model, physical=physical,
         x0=np.concatenate([psi, omega]), t_eval=t_eval, backend=sim.backend, rtol=sim.rtol, atol=sim.atol,
-        spec=spec, source=source, sensor_offset_rad=sensor_offset, limiters=contacts,
+        spec=spec, source=source, sensor_offset_rad=sensor_offset, limiters=contacts, torque_drive=torque_drive,
     )

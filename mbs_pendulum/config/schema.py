@@ -121,7 +121,20 @@ class RecordedSpec(_Strict):
     asymmetry_nm: Finite = 0.0
 
 
-ForcingSpec = Annotated[Union[NoForcingSpec, SquareSpec, SineSpec, RecordedSpec], Field(discriminator="type")]
+class JointTorqueSpec(_Strict):
+    """Measured motor torques drive the joints (``analytic.joint_torque``): the ``tau1..tauN``
+    columns of a CSV in the data format, interpolated between its samples."""
+
+    type: Literal["joint_torque"]
+    file: str | None = Field(None, description="CSV in the data format with tau columns; relative to the config "
+                                               "file. None: the torques recorded with the data that `predict`, "
+                                               "`identify` and `close-loop` read")
+    interpolation: Literal["linear", "zoh"] = Field("linear", description="between samples: linear, or held "
+                                                                          "from each sample (zero-order hold)")
+
+
+ForcingSpec = Annotated[Union[NoForcingSpec, SquareSpec, SineSpec, RecordedSpec, JointTorqueSpec],
+                        Field(discriminator="type")]
 
 
 

@@ -103,6 +103,12 @@ class BuildContext:
     kernel: dict[str, Any] = field(default_factory=dict)
     #: angle-sensor offsets [rad] (a measurement model, not a force)
     sensor_offset: np.ndarray | None = None
+    #: rotor couplings R_j [kg m^2] of the mass matrix (``effects.rotor_inertia``; None: none)
+    coupling: np.ndarray | None = None
+    #: constants added to the mass matrix's diagonal B_i [kg m^2] (a rotor given physically)
+    inertia_diag: np.ndarray | None = None
+    #: the recorded-torque drive's motor model: "gain" (n,), "offset_nm" (n,) (``analytic.joint_torque``)
+    drive: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -181,6 +187,11 @@ class Effect:
     offered: ClassVar[bool] = True
     #: kernel fields the term reads besides its coefficients: (name, default), per index
     context_fields: ClassVar[tuple[tuple[str, float], ...]] = ()
+    #: the data's inputs for which close-loop offers the term: "none" (free swing), "square"
+    #: (the square-wave control u), "torque" (measured joint torques)
+    drives: ClassVar[tuple[str, ...]] = ("none", "square", "torque")
+    #: torque rigs: offered only at joints with a measured torque (a motor's own term)
+    driven_joints_only: ClassVar[bool] = False
 
     def torque(self, s: State, c: Any, ops: Any) -> Any:
         """The term at one joint/link: M_Rj added to the joint resistance ("joint",
@@ -210,6 +221,11 @@ class Effect:
     def indices(self, n: int) -> list[int]:
         """The places a term can sit: 1..n, or 1 (the drive) for a global term."""
         return [1] if self.global_term else list(range(1, n + 1))
+
+    def offered_for(self, drive: str) -> bool:
+        """Whether close-loop offers the term on data driven by ``drive`` ("none", "square",
+        "torque"; ``drives``)."""
+        return self.offered and drive in self.drives
 
     # --- config -> kernels
     def build(self, block: Any, ctx: BuildContext) -> None:

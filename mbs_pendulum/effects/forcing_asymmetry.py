@@ -18,6 +18,7 @@ class ForcingAsymmetry(Effect):
     key = "channel"
     global_term = True
     equation = "M_e = q u + dq |u|"
+    drives = ("square",)
     spec = None
     coefficients = (Coefficient("dq", "N m", "asymmetry_nm", None, lower=-1.0, upper=1.0, scale=1e-2,
                                 group="forcing"),)

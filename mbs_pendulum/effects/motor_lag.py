@@ -1,6 +1,11 @@
-"""Motor lag: a first-order lag of the drive torque on link 1 (an extra state tau_m [N m]).
+"""Motor lag: a first-order lag of the drive torque (an extra state tau_m [N m] of the kernels
+for the square-wave drive on link 1; a filter of the record for measured joint torques).
 
     tau_m' = (M_e(t) - tau_m) / T_lag      T_lag [s]
+
+With measured joint torques (``analytic.joint_torque``) every motor's recorded torque passes
+the same lag, solved exactly from sample to sample (``TorqueDrive``): the record is known, so
+the lag is a filter of the input, not a state of the chain.
 
 The ODE is linear; on a segment [a, b] between switches M_e = tau_seg + q sin(omega t + phi)
 and its solution is closed,
@@ -37,12 +42,22 @@ class MotorLag(Effect):
     key = "channel"
     global_term = True
     equation = "tau_m' = (M_e(t) - tau_m) / T_lag"
+    drives = ("square", "torque")
     spec = MotorLagSpec
     coefficients = (Coefficient("T_lag", "s", "time_constant_s", "motor_lag_s", off=1e-4, lower=1e-4, upper=0.5,
                                 scale=5e-3, fd_step=2e-4),)
     #: the drive torque tau_m is a state of the kernels (``analytic.dynamics``); the Exudyn
     #: chain carries it in closed form per segment (``steady_sine``, ``transient``)
     kernel_term = "drive_lag"
+
+    def declared(self, cfg: Any) -> list[tuple[int, dict[str, float]]]:
+        """With a recorded joint-torque drive the lag is the drive's filter (``cfg.torque_drive``)."""
+        drive = getattr(cfg, "torque_drive", None)
+        if drive is not None:
+            if getattr(cfg.spec.effects, self.name, None) is None or not drive.lag_s > 0:
+                return []
+            return [(1, {"T_lag": float(drive.lag_s)})]
+        return super().declared(cfg)
 
     @staticmethod
     def steady_sine(q: float, omega: float, phi: float, lag_s: float) -> tuple[float, float, float]:

@@ -74,7 +74,8 @@ def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array, t:
 
         M(psi) psi_ddot + S(psi) psi_dot^2 + D^T M_R(D psi_dot) + G(psi)   (+ effects)
 
-    from model.lumped (K, M) and model.resistance (eq. 3), plus the optional terms of
+    from model.lumped (K, M), the rotor couplings (``model.coupling_kgm2``) and
+    model.resistance (eq. 3), plus the optional terms of
     ``model.effects`` (analytic.dynamics.Effects) when they are on (``effect_lhs``: each
     effect's ``torque`` on the samples), e.g. Stribeck Ts_j exp(-(w_j/vs_j)^2)(2/pi)
     arctan(eps_j w_j), joint stiffness k_j (phi_j - phi0_j), load-dependent friction mu_j
@@ -93,6 +94,10 @@ def chain_lhs(model: ChainModel, psi: Array, psi_dot: Array, psi_ddot: Array, t:
     c, s = np.cos(psi), np.sin(psi)
     v2 = psi_dot * psi_dot
     Ma = c * ((c * psi_ddot) @ K) + s * ((s * psi_ddot) @ K)
+    R = getattr(model, "coupling_kgm2", None)
+    if R is not None:  # the rotor couplings: M_{j-1,j} = M_{j,j-1} += R_j (``analytic.layout``)
+        Ma[:, :-1] += R[1:] * psi_ddot[:, 1:]
+        Ma[:, 1:] += R[1:] * psi_ddot[:, :-1]
     Sv = s * ((c * v2) @ K) - c * ((s * v2) @ K)
     mr = joint_torque(model.resistance, relative_velocity(psi_dot))  # per joint, (N, n)
     lhs = Ma + Sv + gravity_torque(Mg, psi) + _joint_rows(mr)
@@ -164,7 +169,9 @@ def equation_error(model: ChainModel, t: np.ndarray, psi: np.ndarray, torque_nm:
     are flagged (``near_jump``) and left out of ``rms_nm``.
 
     t [s] uniform (n_samples,); psi [rad] (n_samples, n); torque_nm [N m] (n_samples,)
-    the commanded torque on link 1 at the samples, or None for no forcing.
+    the commanded torque on link 1 at the samples, or (n_samples, n) the generalized forces
+    D^T tau of measured joint torques on every link (``analytic.joint_torque``; no lag
+    applied), or None for no forcing.
     Returns (h = window // 2 samples dropped at each end): ``tau_residual``
     (n_samples - 2h, n) [N m], ``psi`` [rad], ``psi_dot`` [rad/s], ``psi_ddot`` [rad/s^2],
     ``t`` [s], ``index`` (indices into the input), ``drive_nm`` (tau_drive), ``near_jump``
@@ -189,18 +196,28 @@ def equation_error(model: ChainModel, t: np.ndarray, psi: np.ndarray, torque_nm:
     sl = slice(h, n_s - h)
     ps, pd, pdd = ps[sl], pd[sl], pdd[sl]
     tau = chain_lhs(model, ps, pd, pdd, tt[sl])
-    if torque_nm is None:
-        drive = np.zeros(n_s)
+    if torque_nm is not None and np.ndim(torque_nm) == 2:  # generalized forces on every link (joint torques)
+        forces = np.asarray(torque_nm, dtype=float)
+        if forces.shape != (n_s, n):
+            raise ValueError(f"torque_nm as generalized forces must have shape ({n_s}, {n})")
+        drive = forces[:, 0]
+        tau -= forces[sl]
+        near = np.zeros(tau.shape[0], dtype=bool)
+        for i in range(n):
+            near |= _jump_mask(forces[:, i], h)[sl]
     else:
-        drive = np.asarray(torque_nm, dtype=float).reshape(-1)
-        if drive.size != n_s:
-            raise ValueError("torque_nm must have one value per sample")
-        eff = getattr(model, "effects", None)
-        lag = float(getattr(eff, "motor_lag_s", 0.0) or 0.0)
-        if lag > 0:
-            drive = lagged_drive(drive, dt, lag)
-    tau[:, 0] -= drive[sl]
-    near = _jump_mask(drive, h)[sl]
+        if torque_nm is None:
+            drive = np.zeros(n_s)
+        else:
+            drive = np.asarray(torque_nm, dtype=float).reshape(-1)
+            if drive.size != n_s:
+                raise ValueError("torque_nm must have one value per sample")
+            eff = getattr(model, "effects", None)
+            lag = float(getattr(eff, "motor_lag_s", 0.0) or 0.0)
+            if lag > 0:
+                drive = lagged_drive(drive, dt, lag)
+        tau[:, 0] -= drive[sl]
+        near = _jump_mask(drive, h)[sl]
     good = ~near
     rms = np.sqrt(np.mean(tau[good] ** 2, axis=0)) if good.any() else np.full(n, np.nan)
     gain = float(np.linalg.norm(savgol_coeffs(w, polyorder, deriv=2, delta=dt)))
