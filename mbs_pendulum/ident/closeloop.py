@@ -57,6 +57,7 @@ from .fitting import (
     print_progress,
 )
 from .discovery import DiscoveryResult, DiscoverySettings, discover
+from .input_noise import input_noise_floor
 from .parameters import EffectTerm, ModelStructure, effect_parameters
 from .problem import IdentificationProblem, RunData, estimate_noise_floor, prepare_runs
 from .shooting import HorizonPlan, plan_stages
@@ -106,6 +107,10 @@ class CloseLoopResult:
     floor_with_unknowns: float | None = None
     #: how the validation part was taken (``validation.split_for_validation``)
     validation_protocol: str = LATER_FRACTION
+    #: torque rigs: what the recorded torques' noise adds to the floor [rad^2] (``input_noise``),
+    #: and that noise per joint [N m]
+    input_noise_floor: float = 0.0
+    torque_noise_sigma_nm: list[float] = field(default_factory=list)
 
     def effects_summary(self) -> str:
         """The effects of the final model as the verdict words them: those added ("a, b");
@@ -324,13 +329,17 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
 
     base_held = heldout(base)
     # the F_cr a perfect model reaches with this many unknowns (each segment's state absorbs
-    # some noise): floor x (1 - unknowns / residuals), the reference of every test below
+    # some noise): floor x (1 - unknowns / residuals), plus on a torque rig what the recorded
+    # torque's own noise leaves in the angles (``input_noise``): the reference of every test below
     m, p = base.problem.n_residuals, base.problem.n_unknowns
-    floor_eff = floor * max(1.0 - p / m, 0.05)
+    input_floor, torque_sigma = input_noise_floor(base.structure, base.values, runs, base.x0s)
+    floor_eff = floor * max(1.0 - p / m, 0.05) + input_floor
+    if input_floor > 0:
+        say(f"  the recorded torques' noise ({', '.join(f'{x:.3g}' for x in torque_sigma)} N m) leaves "
+            f"{input_floor:.3e} rad^2 in the angles of a perfect model: floor {floor_eff:.3e} rad^2 in all")
     current, current_held = base, base_held
     accepted: list[EffectTerm] = []
     rounds: list[dict] = []
-    forced = data.amplitude_nm is not None
     dropped: list[EffectTerm] = []  # a term the backward step removed is not offered again
     eq_runs: list[RunData] = []  # the fitted runs whole at full rate, prepared when discovery first runs
     rejected_discovered: list[EffectTerm] = []
@@ -343,7 +352,7 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
         return share, drop, held_ok, bool((share >= settings.min_share or drop >= settings.min_drop) and held_ok)
 
     while len(accepted) < settings.max_effects and current.fcr > settings.floor_factor * floor_eff:
-        candidates = [t for t in current.structure.candidate_terms(forced) if t not in dropped]
+        candidates = [t for t in current.structure.candidate_terms() if t not in dropped]
         record: dict = {"fcr_before": current.fcr, "heldout_rms_before": current_held, "ranked": []}
         kept, term = False, None
         if candidates:
@@ -407,4 +416,5 @@ def close_loop(cfg: ChainConfig, data: ExperimentSet, settings: CloseLoopSetting
     loc = None if explained else localise(current, runs)
     partial = [] if explained else list(accepted)
     return CloseLoopResult(base, current, accepted if explained else [], verdict, floor, rounds, loc, partial,
-                           time.perf_counter() - t_start, plan, base_held, current_held, floor_eff, protocol)
+                           time.perf_counter() - t_start, plan, base_held, current_held, floor_eff, protocol,
+                           input_floor, [float(x) for x in torque_sigma])

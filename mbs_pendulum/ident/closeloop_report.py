@@ -7,11 +7,15 @@ from pathlib import Path
 
 import numpy as np
 
+from analytic.joint_torque import generalized_forces
+
 from ..config import ChainConfig
 from ..data import ExperimentSet
+from ..plotting.compare import compare_series, plot_compare
 from ..plotting.identification import plot_decay, plot_discovered_term, plot_residual_series
 from ..plotting.residuals import plot_state_bins, plot_whiteness
 from ..residuals import run_diagnostics
+from ..residuals.signals import on_uniform_grid
 from .closeloop import CloseLoopResult
 from .model_yaml import model_document, write_model_yaml
 from .report import MAX_PANELS, markdown_parameters, parameter_table, run_table
@@ -26,15 +30,23 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
     plot_decay(base_series[pick], final_series[pick], out / "fig5_decay.png")
     plot_residual_series(base_series[:MAX_PANELS], out / "residuals_before.png", "residuals of the base model")
     plot_residual_series(final_series[:MAX_PANELS], out / "residuals_after.png", "residuals of the final model")
+    compare = plot_compare(compare_series(res.final.problem, res.final.fit.z), out / "compare.png",
+                           "final model (lines) against the data (dots), and the input")
     # diagnostics of the base model on the run that points best at the effect
     run = res.base.problem.runs[pick]
     s = base_series[pick]
     dt = float(np.median(np.diff(run.t)))
     omega = np.gradient(s["psi_model"], dt, axis=0)
     period = 1.0 / run.frequency_hz if run.frequency_hz and run.u is not None else None
-    model = res.base.structure.chain_model(res.base.values, run.u_t, run.u_full, run.switch_s, run.levels)
-    torque = None if run.u is None else np.array([model.forcing.value(tk) for tk in run.t])
-    diag = run_diagnostics(run.t, s["psi_meas"], s["psi_model"], omega, run.u, torque, model, period)
+    model = res.base.structure.model_for(res.base.values, run)
+    if run.tau is not None:  # jittered times: the diagnostics need equal steps
+        tu, meas, sim = on_uniform_grid(run.t, s["psi_meas"], s["psi_model"])
+        omega = np.gradient(sim, float(tu[1] - tu[0]), axis=0)
+        torque = generalized_forces(model.forcing.joint_torques(tu))
+        diag = run_diagnostics(tu, meas, sim, omega, None, torque, model, None)
+    else:
+        torque = None if run.u is None else np.array([model.forcing.value(tk) for tk in run.t])
+        diag = run_diagnostics(run.t, s["psi_meas"], s["psi_model"], omega, run.u, torque, model, period)
     plot_whiteness(diag, out / "whiteness_before.png")
     plot_state_bins(diag, out / "state_bins_before.png")
     ranked = res.rounds[0]["ranked"] if res.rounds else []
@@ -46,6 +58,9 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
         "fcr_after": res.final.fcr,
         "noise_floor_estimate": res.noise_floor,
         "noise_floor_with_unknowns": res.floor_with_unknowns,
+        "input_noise_floor": res.input_noise_floor,
+        "torque_noise_sigma_nm": res.torque_noise_sigma_nm or None,
+        "input": data.input_description,
         "fcr_after_over_floor": res.final.fcr / res.noise_floor if res.noise_floor > 0 else None,
         "effects_ranked": ranked,
         "partial_effects": [t.to_json() for t in res.partial],
@@ -83,7 +98,13 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
           f"**verdict: {res.verdict}**; effects added: {res.effects_summary()}", "",
           f"- F_cr before {res.base.fcr:.4e} rad², after {res.final.fcr:.4e} rad², noise floor "
           f"{res.noise_floor:.4e} rad² (after / floor = {res.final.fcr / res.noise_floor:.2f})",
-          f"- {res.seconds:.1f} s in all"]
+          f"- input: {data.input_description}"]
+    if res.input_noise_floor:
+        md.append(f"- the recorded torques' noise ({', '.join(f'{x:.3g}' for x in res.torque_noise_sigma_nm)} N m) "
+                  f"leaves {res.input_noise_floor:.3e} rad² in a perfect model's angles; with it and the unknowns' "
+                  f"share the floor is {res.floor_with_unknowns:.4e} rad² (after / that = "
+                  f"{res.final.fcr / res.floor_with_unknowns:.2f})")
+    md.append(f"- {res.seconds:.1f} s in all")
     if res.heldout_before is not None:
         md.append(f"- held-out RMS ({res.validation_protocol}, state from its first samples): "
                   f"{res.heldout_before:.4e} rad before, {res.heldout_after:.4e} rad after")
@@ -129,6 +150,7 @@ def write_closeloop_outputs(res: CloseLoopResult, cfg: ChainConfig, data: Experi
     for b, a in zip(base_runs, final_runs):
         md.append(f"| {b['name']} | {', '.join(f'{x:.1f}' for x in b['fit_percent'])} | "
                   f"{', '.join(f'{x:.1f}' for x in a['fit_percent'])} |")
+    md += [""] + [f"![compare]({p.name})" for p in compare]
     md += ["", "![Fig. 5 analogue](fig5_decay.png)", "", "![residuals before](residuals_before.png)", "",
            "![residuals after](residuals_after.png)", "", "Diagnostics of the base model that point at the effect:", "",
            "![whiteness](whiteness_before.png)", "", "![state bins](state_bins_before.png)", ""]

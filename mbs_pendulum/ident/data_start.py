@@ -46,6 +46,7 @@ from analytic import (
     RealisabilityError,
     check_realisable,
 )
+from analytic.joint_torque import generalized_forces
 
 from ..data import ExperimentSet
 from ..errors import MbsPendulumError
@@ -203,7 +204,7 @@ def choose_filters(psi: np.ndarray, dt: float, noise_var: np.ndarray, sg_s: floa
 def _prepare(data: ExperimentSet, names: list[str], forced: bool, notes: list[str]) -> list[dict[str, Any]]:
     """Per run: smoothed states, drive [N m], row-filter length and the mask of usable rows."""
     out = []
-    for run in (r for r in data.runs if r.name in names):
+    for run in (r.uniform() for r in data.runs if r.name in names):  # the filters need equal steps
         try:
             dt = _sample_step(run.t)
         except ValueError as exc:
@@ -216,8 +217,14 @@ def _prepare(data: ExperimentSet, names: list[str], forced: bool, notes: list[st
             notes.append(f"run {run.name}: shorter than four filter footprints, left out")
             continue
         sm = [savgol_filter(run.psi, k, SG_ORDER, deriv=d, delta=dt, axis=0) for d, k in ((0, w1), (1, w1), (2, w))]
-        drive = data.amplitude_nm * np.asarray(run.u, float) if forced and run.u is not None else 0 * run.t
-        ok = ~_jump_mask(drive, reach)
+        if forced == "torque":  # the generalized forces D^T tau of the measured joint torques, every link
+            drive = generalized_forces(run.tau) if run.tau is not None else np.zeros_like(run.psi)
+            ok = np.ones(run.t.size, dtype=bool)
+        else:
+            u_drive = data.amplitude_nm * np.asarray(run.u, float) if forced and run.u is not None else 0 * run.t
+            ok = ~_jump_mask(u_drive, reach)
+            drive = np.zeros_like(run.psi)
+            drive[:, 0] = u_drive
         ok[:reach] = ok[run.t.size - reach:] = False
         out.append({"name": run.name, "t": run.t, "psi": run.psi, "sm": sm, "drive": drive, "ok": ok,
                     "m": m, "filters": fl, "dt": dt, "sigma": np.sqrt(var)})
@@ -268,8 +275,11 @@ def start_from_data(data: ExperimentSet, run_names: list[str] | None = None, gra
     names = known if run_names is None else list(run_names)
     if missing := [r for r in names if r not in known]:
         raise DataStartError(f"no run named {', '.join(missing)} (runs: {', '.join(known)})")
-    forced = data.amplitude_nm is not None and any(
-        r.u is not None and np.any(r.u != 0) for r in data.runs if r.name in names)
+    if data.torque_driven:  # measured joint torques: every link's drive, the scale fixed
+        forced: bool | str = "torque"
+    else:
+        forced = data.amplitude_nm is not None and any(
+            r.u is not None and np.any(r.u != 0) for r in data.runs if r.name in names)
     runs = _prepare(data, names, forced, notes)
     stride = max(1, math.ceil(sum(int(r["ok"].sum()) for r in runs) / max_samples))
     rows = [np.nonzero(r["ok"])[0][::stride] for r in runs]
@@ -277,10 +287,11 @@ def start_from_data(data: ExperimentSet, run_names: list[str] | None = None, gra
     p, o_T = len(tn), 2 * n + n * (n - 1) // 2
     fixed = np.concatenate([_row_filter(regressor(*r["sm"], 1.0, convention), r["m"])[ix]
                             for r, ix in zip(runs, rows)])
-    b = np.zeros(fixed.shape[:2])
-    b[:, 0] = np.concatenate([_row_filter(r["drive"], r["m"])[ix] for r, ix in zip(runs, rows)])
+    b = np.concatenate([_row_filter(r["drive"], r["m"])[ix] for r, ix in zip(runs, rows)])
     gauge_info: dict[str, Any] = {"applied": not forced, "name": None, "value": None}
-    if forced:
+    if forced == "torque":
+        gauge_info["reason"] = (f"torque-driven data: the torque scale is fixed by the {data.input_description}")
+    elif forced:
         gauge_info["reason"] = ("forced data: the torque scale is fixed by the drive amplitude "
                                 f"q = {data.amplitude_nm:g} N m")
     else:
@@ -385,7 +396,7 @@ def start_from_data(data: ExperimentSet, run_names: list[str] | None = None, gra
     values.update({f"eps{j}": eps for j in range(1, n + 1)} if per_joint else {"eps": eps})
     resistance = JointResistance(T, [eps] * n, c) if per_joint else JointResistance.paper(T, eps, c)
     doc = {"name": "data-start", "description": f"inverse-dynamics start from {len(runs)} run(s) of {data.folder}",
-           "gravity_mps2": g, "forcing": {"type": "none"},
+           "gravity_mps2": g, "forcing": {"type": "joint_torque" if forced == "torque" else "none"},
            "chain": {"lumped": {"units": "si", "B": [float(x) for x in np.diag(L.K)], "M": [float(x) for x in L.M],
                                 "N": {f"{i + 1}{j + 1}": float(L.K[i, j]) for i in range(n) for j in range(i + 1, n)}}},
            "resistance": {"units": "si", "convention": convention, "dry_torque": T,

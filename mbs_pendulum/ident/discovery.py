@@ -141,7 +141,7 @@ def weak_regression(structure: ModelStructure, values: dict[str, float], runs: l
     offset = structure.sensor_offset(values)
     ys, thetas, phis = [], [], []
     for run in runs:
-        model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
+        model = structure.model_for(values, run)
         drive = None if run.u is None else np.array([model.forcing.value(float(t)) for t in run.t])
         try:
             wr = weak_residual(model, run.t, run.psi - offset, drive, st.window_s, st.smooth_s, st.polyorder)
@@ -246,7 +246,7 @@ def model_motion(structure: ModelStructure, values: dict[str, float], runs: list
     rng = np.random.default_rng(seed)
     out = []
     for run in runs:
-        model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
+        model = structure.model_for(values, run)
         x0 = np.array(run.x0, dtype=float)
         x0[:structure.n] -= offset
         try:

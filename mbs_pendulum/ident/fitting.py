@@ -11,7 +11,7 @@ block under multiple shooting). ``identify`` (the command's orchestration) and
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
@@ -52,6 +52,9 @@ def build_structure(cfg: ChainConfig, data: ExperimentSet) -> tuple[ModelStructu
     ident = cfg.spec.identification
     terms, vals = terms_from_config(cfg)
     s = ModelStructure.from_model(cfg.model, cfg.spec.resistance.convention == "paper", data.amplitude_nm)
+    drive = "torque" if data.torque_driven else "square" if data.amplitude_nm is not None else "none"
+    interpolation = cfg.torque_drive.interpolation if cfg.torque_drive is not None else "linear"
+    s = replace(s, drive=drive, torque_joints=data.torque_joints, interpolation=interpolation)
     for t in terms:
         s = s.with_term(t)
     s = s.with_values(vals)
@@ -75,7 +78,10 @@ def build_structure(cfg: ChainConfig, data: ExperimentSet) -> tuple[ModelStructu
         p = s.parameter(name)
         p.lower, p.upper = float(lo), float(hi)
         p.value = float(np.clip(p.value, lo, hi))
-    if data.amplitude_nm is None:
+    if drive == "torque":
+        notes.append(f"The measured joint torques ({data.input_description}) drive the model and fix the torque "
+                     f"scale; between samples they are interpolated ({interpolation}).")
+    elif data.amplitude_nm is None:
         gauge = ident.gauge or DEFAULT_GAUGE
         if gauge not in names:
             raise ConfigError("identification.gauge", f"no parameter '{gauge}'", cfg.source)

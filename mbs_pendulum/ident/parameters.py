@@ -25,6 +25,7 @@ from analytic import (
 )
 from analytic.dynamics import Effects
 from analytic.forcing import Forcing, SwitchedForcing
+from analytic.joint_torque import JointTorqueInput, TorqueDrive
 
 from ..effects import REGISTRY
 from .parameter import Parameter
@@ -117,6 +118,12 @@ class ModelStructure:
     amplitude_nm: float | None = None
     tail_mass_kg: np.ndarray | None = None
     gauge: str | None = None
+    #: what drives the data: "none" (free swing), "square" (the control u x amplitude_nm on
+    #: link 1) or "torque" (measured joint torques, ``analytic.joint_torque``)
+    drive: str = "square"
+    #: torque rigs: the 1-based joints with a measured torque, and the record's interpolation
+    torque_joints: tuple[int, ...] = ()
+    interpolation: str = "linear"
 
     @classmethod
     def from_model(cls, model: ChainModel, paper_convention: bool = True, amplitude_nm: float | None = None,
@@ -158,8 +165,9 @@ class ModelStructure:
 
     @property
     def n_extra_states(self) -> int:
-        """1 with motor lag (the drive torque is a state whose initial value is estimated)."""
-        return 1 if any(t.name == "motor_lag" for t in self.terms) else 0
+        """1 with motor lag on the square-wave drive (the drive torque is a state whose initial
+        value is estimated); 0 on a torque rig, where the lag filters the record."""
+        return 1 if self.drive != "torque" and any(t.name == "motor_lag" for t in self.terms) else 0
 
     @property
     def free(self) -> list[Parameter]:
@@ -187,14 +195,17 @@ class ModelStructure:
         return replace(self, parameters=[p for p in self.parameters if p.name not in names],
                        terms=[t for t in self.terms if t != term])
 
-    def candidate_terms(self, forced: bool) -> list[EffectTerm]:
-        """Every library term not yet in the model (drive terms only for forced data; the
-        dictionary's terms only through discovery)."""
+    def candidate_terms(self, drive: str | None = None) -> list[EffectTerm]:
+        """Every library term not yet in the model that close-loop offers for the data's drive
+        (``Effect.offered_for``; default this structure's ``drive``; a motor's own term only at
+        joints with a measured torque; the dictionary's terms only through discovery)."""
+        drive = drive or self.drive
         out = []
         for name, effect in REGISTRY.items():
-            if (effect.global_term and not forced) or not effect.offered:
+            if not effect.offered_for(drive):
                 continue
-            out += [EffectTerm(name, k) for k in effect.indices(self.n)]
+            out += [EffectTerm(name, k) for k in effect.indices(self.n)
+                    if not (effect.driven_joints_only and k not in self.torque_joints)]
         return [t for t in out if t not in self.terms]
 
     # --- mapping to the kernels
@@ -209,9 +220,12 @@ class ModelStructure:
                                [v[f"c{j}"] for j in range(1, self.n + 1)])
 
     def effects(self, v: dict[str, float], lumped: LumpedChain) -> Effects:
-        """The kernels' ``Effects`` at v: every term of the structure maps its own values."""
+        """The kernels' ``Effects`` at v: every term of the structure maps its own values (on a
+        torque rig the motor lag filters the record instead, ``torque_drive``)."""
         kw: dict = {}
         for name in dict.fromkeys(t.name for t in self.terms):
+            if name in self.DRIVE_TERMS and self.drive == "torque":
+                continue
             kw.update(REGISTRY[name].kernel_fields(v, self.indices_of(name), self.n))
         return Effects(self.n, tail_mass_kg=self.tail_mass_kg, length_m=np.append(lumped.length_m[:-1], 0.0),
                        gravity_mps2=self.gravity_mps2, **kw)
@@ -220,15 +234,41 @@ class ModelStructure:
         """The joints/links/channels where the structure holds the effect ``name``."""
         return [t.index for t in self.terms if t.name == name]
 
-    #: the parameters ``forcing`` reads (the drive's asymmetry); the others leave the drive as it is
-    FORCING_PARAMETERS = ("dq",)
+    #: the terms that act on the drive (on a torque rig: its motor model, ``torque_drive``)
+    DRIVE_TERMS = ("motor_lag", "torque_gain", "torque_offset")
+
+    def forcing_parameters(self) -> list[str]:
+        """The parameters ``forcing`` reads: the square wave's asymmetry dq, or on a torque rig
+        the motor model's gains, offsets and lag; the others leave the drive as it is."""
+        if self.drive != "torque":
+            return ["dq"]
+        return [p.name for t in self.terms if t.name in self.DRIVE_TERMS for p in effect_parameters(t, 1.0)]
+
+    def torque_drive(self, v: dict[str, float]) -> TorqueDrive:
+        """The motor model at v: tau_j = (1 + dgain_j) y_j + tau_off_j, y the record through the
+        lag T_lag (``analytic.joint_torque``)."""
+        gain = offset = None
+        if "torque_gain" in (t.name for t in self.terms):
+            gain = REGISTRY["torque_gain"].gains(v, self.indices_of("torque_gain"), self.n)
+        if "torque_offset" in (t.name for t in self.terms):
+            offset = np.asarray(REGISTRY["torque_offset"].coefficient_values(
+                REGISTRY["torque_offset"].coefficients[0], v, self.indices_of("torque_offset"), self.n), float)
+        lag = float(v["T_lag"]) if "motor_lag" in (t.name for t in self.terms) else 0.0
+        return TorqueDrive(gain, offset, lag, self.interpolation)
 
     def forcing(self, v: dict[str, float], t: np.ndarray, u: np.ndarray | None,
-                switch_s: np.ndarray | None = None, levels: np.ndarray | None = None) -> Forcing:
-        """The drive M_e = q u + dq |u| [N m]: switching at ``switch_s`` [s] between ``levels``
-        when given (sub-sample switch instants), else the zero-order hold of the record (t, u)."""
+                switch_s: np.ndarray | None = None, levels: np.ndarray | None = None,
+                torque: tuple[np.ndarray, np.ndarray] | None = None) -> Forcing:
+        """The drive: on a torque rig the record ``torque`` = (t [s], tau (samples, n) [N m])
+        through the motor model (``torque_drive``; a run without one swings free); else M_e =
+        q u + dq |u| [N m], switching at ``switch_s`` [s] between ``levels`` when given
+        (sub-sample switch instants), else the zero-order hold of the record (t, u)."""
         from analytic import NoForcing
 
+        if self.drive == "torque":
+            if torque is None:
+                return NoForcing()
+            return JointTorqueInput.from_record(torque[0], torque[1], self.torque_drive(v))
         if u is None or self.amplitude_nm is None:
             return NoForcing()
         if switch_s is not None and levels is not None:
@@ -238,15 +278,33 @@ class ModelStructure:
     def sensor_offset(self, v: dict[str, float]) -> np.ndarray:
         return np.array([v.get(f"delta{k}", 0.0) for k in range(1, self.n + 1)])
 
-    def chain_parts(self, v: dict[str, float]) -> tuple[LumpedChain, JointResistance, Effects]:
-        """The run-independent parts of the model at v: lumped chain, joint resistance, effects."""
+    def coupling(self, v: dict[str, float]) -> np.ndarray | None:
+        """The rotor couplings R_j [kg m^2] (n,) at v (``effects.rotor_inertia``); None: none."""
+        if "rotor_inertia" not in (t.name for t in self.terms):
+            return None
+        return REGISTRY["rotor_inertia"].couplings(v, self.indices_of("rotor_inertia"), self.n)
+
+    def chain_parts(self, v: dict[str, float]) -> tuple[LumpedChain, JointResistance, Effects, np.ndarray | None]:
+        """The run-independent parts of the model at v: lumped chain, joint resistance, effects,
+        rotor couplings."""
         L = self.lumped(v)
-        return L, self.resistance(v), self.effects(v, L)
+        return L, self.resistance(v), self.effects(v, L), self.coupling(v)
+
+    def model_for(self, v: dict[str, float], run, parts: tuple | None = None, switch_s: np.ndarray | None = None,
+                  levels: np.ndarray | None = None) -> ChainModel:
+        """The model of one prepared run (``problem.RunData``) at v, driven by its record: the
+        control (u_t, u_full) or switch schedule (``switch_s``, ``levels``: default the run's
+        own), or its joint torques (tau_t, tau); ``parts``: ``chain_parts(v)`` already built
+        (many runs, one parameter set)."""
+        switch_s = run.switch_s if switch_s is None else switch_s
+        levels = run.levels if levels is None else levels
+        torque = (run.tau_t, run.tau) if getattr(run, "tau", None) is not None else None
+        return self.chain_model(v, run.u_t, run.u_full, switch_s, levels, parts, torque)
 
     def chain_model(self, v: dict[str, float], t: np.ndarray, u: np.ndarray | None,
                     switch_s: np.ndarray | None = None, levels: np.ndarray | None = None,
-                    parts: tuple[LumpedChain, JointResistance, Effects] | None = None) -> ChainModel:
-        """The model of one run at v (its drive from t, u or the switch schedule); ``parts``:
-        ``chain_parts(v)`` already built (many runs, one parameter set)."""
-        L, R, E = parts if parts is not None else self.chain_parts(v)
-        return ChainModel(L, R, self.forcing(v, t, u, switch_s, levels), E)
+                    parts: tuple | None = None, torque: tuple[np.ndarray, np.ndarray] | None = None) -> ChainModel:
+        """The model of one run at v (its drive from t, u, the switch schedule or the torque
+        record, ``forcing``); ``parts``: ``chain_parts(v)`` already built."""
+        L, R, E, coupling = parts if parts is not None else self.chain_parts(v)
+        return ChainModel(L, R, self.forcing(v, t, u, switch_s, levels, torque), E, coupling_kgm2=coupling)

@@ -60,6 +60,10 @@ class RunData:
     switch_group: np.ndarray | None = None
     #: the run this one is a segment of (multiple shooting), else its own name
     parent: str = ""
+    #: measured joint torques [N m] (samples, n) at the full-rate times tau_t [s] of the whole
+    #: run (``analytic.joint_torque``; a segment keeps its run's record); None: no torque drive
+    tau_t: np.ndarray | None = None
+    tau: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.parent = self.parent or self.name
@@ -104,11 +108,12 @@ def prepare_runs(data: ExperimentSet, sample_rate_hz: float | None = 100.0,
     from .drive_timing import drive_schedule
 
     out = []
+    torque = data.torque_driven  # measured joint torques drive the model (``u`` beside them is not used)
     for run in data.runs:
         if names is not None and run.name not in names:
             continue
         switch_s = levels = group = None
-        if run.u is not None and data.amplitude_nm is not None:
+        if run.u is not None and data.amplitude_nm is not None and not torque:
             switch_s, levels, group, _ = drive_schedule(run.t, run.u, run.frequency_hz if run.kind != "free" else None,
                                                         drive_timing, data.alpha or 0.5)
             if shifts and run.name in shifts and switch_s.size:
@@ -119,11 +124,13 @@ def prepare_runs(data: ExperimentSet, sample_rate_hz: float | None = 100.0,
             dt = float(np.median(np.diff(piece.t)))
             stride = max(1, int(round(1.0 / (sample_rate_hz * dt)))) if sample_rate_hz else 1
             sel = slice(None, None, stride)
+            u_rec = None if torque else run.u
             out.append(RunData(piece.name, piece.t[sel].copy(), piece.psi[sel].copy(),
-                               None if piece.u is None else piece.u[sel].copy(), initial_state_from_data(piece),
-                               run.kind, run.frequency_hz,
-                               None if run.u is None else run.t.copy(), None if run.u is None else run.u.copy(),
-                               switch_s, levels, group, run.name))
+                               None if piece.u is None or torque else piece.u[sel].copy(),
+                               initial_state_from_data(piece), run.kind, run.frequency_hz,
+                               None if u_rec is None else run.t.copy(), None if u_rec is None else u_rec.copy(),
+                               switch_s, levels, group, run.name,
+                               None if run.tau is None else run.t.copy(), None if run.tau is None else run.tau.copy()))
     return out
 
 
@@ -148,7 +155,8 @@ def segment_run(run: Run, horizon_s: float, min_samples: int = 8) -> list[Run]:
             continue
         out.append(Run(f"{run.name}@{t[a] - t[0]:.2f}s", t[a:b], run.psi[a:b],
                        None if run.omega is None else run.omega[a:b], None if run.u is None else run.u[a:b],
-                       run.kind, run.frequency_hz, run.file))
+                       run.kind, run.frequency_hz, run.file, None if run.tau is None else run.tau[a:b],
+                       run.tau_joints, None if run.tau_cmd is None else run.tau_cmd[a:b]))
     return out or [run]
 
 
@@ -302,7 +310,7 @@ class IdentificationProblem:
         key = tuple(values.values())
         if self._parts_key != key:  # one parameter set, many runs: build its chain once
             self._parts_key, self._parts = key, self.structure.chain_parts(values)
-        model = self.structure.chain_model(values, run.u_t, run.u_full, switch_s, run.levels, self._parts)
+        model = self.structure.model_for(values, run, self._parts, switch_s)
         return model, self._split(np.asarray(x0, float))[0], switch_s, group
 
     def simulate_run(self, k: int, values: dict[str, float], x0: np.ndarray) -> np.ndarray:
@@ -335,12 +343,15 @@ class IdentificationProblem:
         return self._total_s
 
     def _valid(self, values: dict[str, float]) -> bool:
+        """A realisable lumped set (``analytic.check_realisable``) whose mass matrix stays
+        positive definite with the rotor couplings (``couplings_keep_mass_positive``)."""
         try:
             L = self.structure.lumped(values)
             check_realisable(L)
+            coupling = self.structure.coupling(values)
         except (RealisabilityError, ValueError, ZeroDivisionError, FloatingPointError):
             return False
-        return True
+        return coupling is None or couplings_keep_mass_positive(L, coupling)
 
     def run_residual(self, k: int, values: dict[str, float], x0: np.ndarray) -> np.ndarray:
         return self._run_error(k, self.simulate_run(k, values, x0))
@@ -390,6 +401,20 @@ class IdentificationProblem:
         return out
 
 
+def couplings_keep_mass_positive(L, coupling: np.ndarray, margin: float = 1e-3) -> bool:
+    """Whether M(psi) = K o cos(psi_i - psi_j) + the rotor couplings (``analytic.layout``) stays
+    positive definite: its smallest eigenvalue above ``margin`` x that of K over the relative
+    angles 0, pi/2, pi, 3 pi/2 of every joint (4^(n-1) configurations; for n = 2 the extreme
+    cos = +-1 are among them, so the test is exact there)."""
+    n = L.n_links
+    R = np.zeros((n, n))
+    R[np.arange(1, n), np.arange(n - 1)] = R[np.arange(n - 1), np.arange(1, n)] = coupling[1:]
+    grid = np.array(np.meshgrid(*[np.arange(4) * (np.pi / 2)] * (n - 1), indexing="ij")).reshape(n - 1, -1).T
+    psi = np.concatenate([np.zeros((grid.shape[0], 1)), np.cumsum(grid, axis=1)], axis=1)
+    M = L.K[None] * np.cos(psi[:, :, None] - psi[:, None, :]) + R[None]
+    return bool(np.min(np.linalg.eigvalsh(M)) > margin * float(np.min(np.linalg.eigvalsh(L.K))))
+
+
 def drive_shifts(problem: IdentificationProblem, x0s: list[np.ndarray]) -> dict[str, np.ndarray]:
     """Per run (parent of its segments): for each switch group, the median of the fitted drive
     shifts [s] of the segments that hold a switch of that group (a segment without one
@@ -413,5 +438,5 @@ def drive_shifts(problem: IdentificationProblem, x0s: list[np.ndarray]) -> dict[
 def estimate_noise_floor(runs: list[RunData]) -> float:
     """Sample-weighted mean of the per-run noise floors [rad^2] (``residuals.noise_floor``)."""
     w = np.array([r.n_samples for r in runs], float)
-    f = np.array([_noise_floor(r.psi, float(np.median(np.diff(r.t)))) for r in runs])
+    f = np.array([_noise_floor(r.psi, float(np.median(np.diff(r.t))), r.t) for r in runs])
     return float(w @ f / w.sum())

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 from ..config import ChainConfig
 from ..data import ExperimentSet
+from ..plotting.compare import compare_series, plot_compare
 from ..plotting.identification import plot_residual_series, plot_runs
 from ..residuals import fit_percent
 from .model_yaml import model_document, write_model_yaml
@@ -87,7 +88,9 @@ def write_identification_outputs(res: "IdentificationResult", cfg: ChainConfig, 
     more = "" if len(series) <= MAX_PANELS else f" (first {MAX_PANELS} of {len(series)} runs/segments)"
     plot_runs(shown, out / "model_vs_data.png", "identified model against the data" + more)
     plot_residual_series(shown, out / "residuals.png", "residuals (model - data)" + more)
-    doc["files"] = ["identified_model.yaml", "model_vs_data.png", "residuals.png", "report.md"]
+    compare = plot_compare(compare_series(res.problem, res.fit.z), out / "compare.png",
+                           "identified model (lines) against the data (dots), and the input")
+    doc["files"] = ["identified_model.yaml", "model_vs_data.png", "residuals.png", "report.md"] + [p.name for p in compare]
     (out / "report.json").write_text(json.dumps(doc, indent=2))
     md = [f"# Identification of `{cfg.name}` on `{data.folder}`", "",
           f"F_cr = **{res.fcr:.4e} rad²** (mean square angle deviation per sample and link), "
@@ -102,6 +105,7 @@ def write_identification_outputs(res: "IdentificationResult", cfg: ChainConfig, 
             f"{c['a']}–{c['b']} ({c['correlation']:+.3f})" for c in doc["uncertainty"]["strong_correlations"][:10]), ""]
     md += ["## Runs", "", "| run | F_cr [rad²] | fit % per link |", "| --- | ---: | --- |"]
     md += [f"| {r['name']} | {r['fcr']:.3e} | {', '.join(f'{f:.1f}' for f in r['fit_percent'])} |" for r in doc["runs"]]
+    md += [""] + [f"![compare]({p.name})" for p in compare]
     md += ["", "![model vs data](model_vs_data.png)", "", "![residuals](residuals.png)", ""]
     (out / "report.md").write_text("\n".join(md))
     return doc

@@ -8,8 +8,10 @@ with S = d x / d z from ``analytic.sensitivity.integrate_sensitivity`` (one augm
 integration per run, the parameters' and the run's own block's columns together):
 
 * parameters: d p / d z of the kernels' parameter vector, d tau_k / d z of the drive on each
-  piece and d delta / d z, by central differences of the model's assembly (algebra, no
-  integration: linear or quadratic in the parameters, so exact to round-off),
+  piece (on a torque rig d (A, B) / d z of the recorded input's pieces through the motor
+  model: gains, offsets, lag) and d delta / d z, by central differences of the model's
+  assembly (algebra, no integration: linear or quadratic in the parameters, so exact to
+  round-off; the lag filter of the record is smooth in T_lag),
 * the initial state: S(t0) = diag(state scales),
 * the drive shifts: each moves its group's switch instants, t_s = t_s0 + dt_g, which enters
   as the jump (f- - f+) d t_s / d z of the sensitivities at the switch.
@@ -23,7 +25,8 @@ from __future__ import annotations
 import numpy as np
 
 from analytic import IntegrationError
-from analytic.dynamics import base_size, smooth_effects
+from analytic.dynamics import smooth_effects
+from analytic.layout import base_size, drive_offset
 from analytic.sensitivity import integrate_sensitivity
 
 from ..threads import thread_map
@@ -41,7 +44,7 @@ def sensitivity_unsupported(problem: IdentificationProblem) -> str | None:
 
     for term in problem.structure.terms:
         kind = getattr(REGISTRY.get(term.name), "kernel_term", None)
-        if kind == "drive_lag":
+        if kind == "drive_lag" and problem.structure.drive != "torque":  # on a torque rig: a filter of the record
             return "the drive lag's torque state"
         if kind == "bearing":
             return f"a bearing term ({term.name})"
@@ -55,7 +58,7 @@ def _assembly_derivatives(problem: IdentificationProblem, values: dict[str, floa
     of the drive's sine terms (3 x m_p) and d tau / d z of its pieces (pieces x m_p; None:
     zero), and
     d delta / d z (n x m_p)), by central differences of the model assembly in each parameter
-    (the drive's only in the parameters it reads, ``ModelStructure.FORCING_PARAMETERS``)."""
+    (the drive's only in the parameters it reads, ``ModelStructure.forcing_parameters``)."""
     from analytic import ChainModel
 
     structure = problem.structure
@@ -65,16 +68,18 @@ def _assembly_derivatives(problem: IdentificationProblem, values: dict[str, floa
     switches = None
     dsine = [np.zeros((3, m_p)) for _ in runs]
     dtau: list[np.ndarray | None] = [None] * len(runs)
+    dinput: list[np.ndarray | None] = [None] * len(runs)
     ddelta = np.zeros((problem.n, m_p))
     sw = _switch_slots(problem.n)
+    forcing_parameters = structure.forcing_parameters()
     for i, par in enumerate(structure.free):
         h = ASSEMBLY_STEP * max(abs(values[par.name] / par.scale), 1.0)
         side = []
         for sign in (1.0, -1.0):
             v = dict(values)
             v[par.name] = (values[par.name] / par.scale + sign * h) * par.scale
-            L, R, E = structure.chain_parts(v)
-            side.append((v, ChainModel(L, R, effects=E)))
+            L, R, E, coupling = structure.chain_parts(v)
+            side.append((v, ChainModel(L, R, effects=E, coupling_kgm2=coupling)))
         (vp, mp), (vm, mm) = side
         pp, pm = mp.packed(0.0), mm.packed(0.0)
         if dp is None:
@@ -83,23 +88,30 @@ def _assembly_derivatives(problem: IdentificationProblem, values: dict[str, floa
         dp[:, i] = (pp - pm) / (2 * h)
         switches[sw] = np.maximum(switches[sw], np.maximum(pp[sw], pm[sw]))
         ddelta[:, i] = (structure.sensor_offset(vp) - structure.sensor_offset(vm)) / (2 * h)
-        if par.name not in structure.FORCING_PARAMETERS:
+        if par.name not in forcing_parameters:
             continue
         for k, run in enumerate(runs):
             t0, t1 = float(run.t[0]), float(run.t[-1])
             switch_s, _ = problem.run_switches(k, x0s[k])
-            fp = structure.forcing(vp, run.u_t, run.u_full, switch_s, run.levels)
-            fm = structure.forcing(vm, run.u_t, run.u_full, switch_s, run.levels)
-            taup, taum = fp.segments(t0, t1)[1], fm.segments(t0, t1)[1]
+            torque = None if run.tau is None else (run.tau_t, run.tau)
+            fp = structure.forcing(vp, run.u_t, run.u_full, switch_s, run.levels, torque)
+            fm = structure.forcing(vm, run.u_t, run.u_full, switch_s, run.levels, torque)
+            cuts, taup = fp.segments(t0, t1)
+            taum = fm.segments(t0, t1)[1]
             if dtau[k] is None:
                 dtau[k] = np.zeros((taup.size, m_p))
             dtau[k][:, i] = (taup - taum) / (2 * h)
             dsine[k][:, i] = (np.array(fp.sine_parameters()) - np.array(fm.sine_parameters())) / (2 * h)
+            inp, inm = fp.input_pieces(cuts, problem.n), fm.input_pieces(cuts, problem.n)
+            if inp.shape[1]:  # a recorded joint-torque input through the motor model
+                if dinput[k] is None:
+                    dinput[k] = np.zeros((taup.size, inp.shape[1], m_p))
+                dinput[k][:, :, i] = (inp - inm) / (2 * h)
     if dp is None:  # no free parameter
-        L, R, E = structure.chain_parts(values)
-        dp = np.zeros((ChainModel(L, R, effects=E).packed(0.0).size, 0))
+        L, R, E, coupling = structure.chain_parts(values)
+        dp = np.zeros((ChainModel(L, R, effects=E, coupling_kgm2=coupling).packed(0.0).size, 0))
         switches = np.zeros(dp.shape[0])
-    return dp, switches, dsine, dtau, ddelta
+    return dp, switches, dsine, dtau, dinput, ddelta
 
 
 def _switch_slots(n: int) -> slice:
@@ -136,8 +148,8 @@ def sensitivity_jacobian(problem: IdentificationProblem, z: np.ndarray, sparse: 
     if not smooth_effects(problem.run_model(0, values, x0s[0])[0].packed(0.0)):
         # a model the structure check let through
         return fd_jacobian(problem, z, sparse=sparse)
-    dp, switches, dsine, dtau, ddelta = _assembly_derivatives(problem, values, x0s)
-    i_sine = base_size(problem.n) - 3  # (q, omega, phi) of the drive in p
+    dp, switches, dsine, dtau, dinput, ddelta = _assembly_derivatives(problem, values, x0s)
+    i_sine = drive_offset(problem.n) + 1  # (q, omega, phi) of the drive in p
     sw = _switch_slots(problem.n)
     ns = 2 * problem.n
     n_block = ns + problem.n_shift if problem.estimate_initial_conditions else 0
@@ -158,13 +170,14 @@ def sensitivity_jacobian(problem: IdentificationProblem, z: np.ndarray, sparse: 
         problem.evaluations += run.duration_s / problem.total_duration_s
         p_on = model.packed(0.0).copy()  # an effect whose coefficient is 0 evaluated, adding 0
         p_on[sw] = np.maximum(p_on[sw], switches[sw])
-        jobs.append((model, x0, S0, run.t, dp_k, dtau[k], cut_col, cut_dt, steps, p_on))
+        jobs.append((model, x0, S0, run.t, dp_k, dtau[k], cut_col, cut_dt, steps, p_on, dinput[k]))
 
     def angles(job) -> np.ndarray:
-        model, x0, S0, t, dp_k, dtau_k, cut_col, cut_dt, steps, p_on = job
+        model, x0, S0, t, dp_k, dtau_k, cut_col, cut_dt, steps, p_on, dinput_k = job
         try:
             _, S = integrate_sensitivity(model, x0, S0, t, dp_k, dtau_k, cut_col, cut_dt,
-                                         rtol=problem.rtol, atol=problem.atol, max_steps=steps, packed=p_on)
+                                         rtol=problem.rtol, atol=problem.atol, max_steps=steps, packed=p_on,
+                                         dinput_dz=dinput_k)
         except IntegrationError:
             S = np.zeros((t.size, ns, S0.shape[1]))
         Sp = S[:, :problem.n, :]  # the angles' rows

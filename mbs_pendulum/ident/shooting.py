@@ -133,7 +133,7 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
     offset = structure.sensor_offset(values)
     longest = max(r.duration_s for r in runs)
     parts = structure.chain_parts(values)
-    models = [structure.chain_model(values, r.u_t, r.u_full, r.switch_s, r.levels, parts) for r in runs]
+    models = [structure.model_for(values, r, parts) for r in runs]
     starts = {k: [int(a) for a in np.linspace(0, 0.6 * r.n_samples, starts_per_run, endpoint=False)]
               for k, r in enumerate(runs)}
     guesses = {(k, a): _guess(runs[k], a) for k, aa in starts.items() for a in aa}
@@ -260,7 +260,7 @@ def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs
         known = fitted.get(window_key(run.parent, run.t))
         if known is not None:
             return known
-        model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels, parts)
+        model = structure.model_for(values, run, parts)
         return fit_state_growing(model, run.t, run.psi, run.x0, offset, run.duration_s, jacobian)
 
     for run, x in zip(runs, thread_map(segment_fit, runs)):

@@ -62,7 +62,7 @@ def split_for_validation(data: ExperimentSet, fraction: float,
     runs, else the later fraction of every run (``split_later_fraction``)."""
     runs = [r for r in data.runs if names is None or r.name in names]
     whole = (fraction > 0 and len(runs) >= MIN_RUNS_FOR_WHOLE and data.amplitude_nm is None
-             and all(r.kind == "free" for r in runs))
+             and not data.torque_driven and all(r.kind == "free" for r in runs))
     if not whole:
         fit, held = split_later_fraction(data, fraction, names)
         return fit, held, LATER_FRACTION
@@ -73,8 +73,11 @@ def split_for_validation(data: ExperimentSet, fraction: float,
 
 
 def _slice(run: Run, a: int, b: int) -> Run:
-    return replace(run, t=run.t[a:b], psi=run.psi[a:b], omega=None if run.omega is None else run.omega[a:b],
-                   u=None if run.u is None else run.u[a:b])
+    def part(x):
+        return None if x is None else x[a:b]
+
+    return replace(run, t=run.t[a:b], psi=run.psi[a:b], omega=part(run.omega), u=part(run.u), tau=part(run.tau),
+                   tau_cmd=part(run.tau_cmd))
 
 
 def heldout_rms(structure: ModelStructure, values: dict[str, float], runs: list[RunData],
@@ -84,7 +87,7 @@ def heldout_rms(structure: ModelStructure, values: dict[str, float], runs: list[
     offset = structure.sensor_offset(values)
     sq, count = 0.0, 0
     for run in runs:
-        model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
+        model = structure.model_for(values, run)
         x0 = fit_initial_state(model, run.t, run.psi, run.x0, offset, ic_window_s)
         k = window_samples(run.t, ic_window_s, structure.n)
         try:

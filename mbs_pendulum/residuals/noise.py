@@ -41,12 +41,30 @@ def _clipped_mean_square(d: Array, n_sigma: float = 6.0, passes: int = 3) -> Arr
     return np.sum(np.where(keep, d2, 0.0), axis=0) / np.maximum(keep.sum(axis=0), 1)
 
 
-def noise_floor_report(psi: np.ndarray, dt: float, k_max: int = 8, tol: float = 0.05) -> dict:
+def _divided_differences(t: Array, y: Array, k: int) -> Array:
+    """The k-th divided differences of y (N, c) at the times t (N,), each window's weights
+    scaled to unit norm: white noise of variance sigma^2 gives values of variance sigma^2,
+    a polynomial of degree < k gives 0 (the irregular-time form of ``noise_floor``'s
+    differences; weights w_j = 1 / prod_{m != j} (t_j - t_m) over k + 1 samples)."""
+    m = t.size - k
+    w = np.ones((m, k + 1))
+    for j in range(k + 1):
+        for q in range(k + 1):
+            if q != j:
+                w[:, j] /= t[j:j + m] - t[q:q + m]
+    w /= np.linalg.norm(w, axis=1, keepdims=True)
+    return sum(w[:, j, None] * y[j:j + m] for j in range(k + 1))
+
+
+def noise_floor_report(psi: np.ndarray, dt: float, k_max: int = 8, tol: float = 0.05,
+                       t: np.ndarray | None = None) -> dict:
     """Per-channel details of ``noise_floor`` (see there): ``variance`` [rad^2] per channel,
     ``k`` (difference order used), ``s_k`` (the normalised estimates for k = 1..k_max,
     channels x k), ``quantum`` (lattice step q [rad] or None), ``quantisation_variance``
     (q^2/12 or None), ``psd_rad2_per_hz`` (one-sided white-noise density 2 sigma^2 dt),
-    ``noise_floor`` (mean over channels) and ``dt_s``.
+    ``noise_floor`` (mean over channels) and ``dt_s``. ``t`` [s]: the sample times where
+    they are irregular (late or dropped samples; steps differing by more than 1 %): divided
+    differences at those times then replace the differences (``_divided_differences``).
     """
     y = _as_2d(psi, "psi")
     if not dt > 0:
@@ -55,9 +73,13 @@ def noise_floor_report(psi: np.ndarray, dt: float, k_max: int = 8, tol: float = 
     k_max = int(min(k_max, max(1, (n - 2) // 4)))
     if n < 8:
         raise ValueError("noise_floor needs at least 8 samples")
+    irregular = t is not None and np.max(np.abs(np.diff(t) - dt)) > 0.01 * dt
     s = np.empty((c, k_max))
     d = y
     for k in range(1, k_max + 1):
+        if irregular:
+            s[:, k - 1] = _clipped_mean_square(_divided_differences(np.asarray(t, float), y, k))
+            continue
         d = np.diff(d, axis=0)
         s[:, k - 1] = _clipped_mean_square(d) / math.comb(2 * k, k)
     smin = s.min(axis=1)
@@ -72,7 +94,7 @@ def noise_floor_report(psi: np.ndarray, dt: float, k_max: int = 8, tol: float = 
     }
 
 
-def noise_floor(psi: np.ndarray, dt: float) -> float:
+def noise_floor(psi: np.ndarray, dt: float, t: np.ndarray | None = None) -> float:
     """Measurement-noise variance per sample [rad^2] from the data alone (no model), mean
     over channels: the F_cr that a perfect model would reach.
 
@@ -100,6 +122,8 @@ def noise_floor(psi: np.ndarray, dt: float) -> float:
     100 Hz and 0.97..1.05 at 1 kHz for sigma = 1e-4..1e-2 rad; pure 1e-3 rad quantisation
     reads 1.00..1.08 q^2/12 (the plateau alone, without the lattice, 0.80..1.05).
     dt [s] only scales the reported density (``noise_floor_report``); psi: (n_samples,)
-    or (n_samples, n_links) [rad], uniform samples.
+    or (n_samples, n_links) [rad]; t [s]: the sample times of irregular samples (then the
+    k-th divided differences at those times, each scaled to unit weight norm, replace the
+    differences: on a jittered record the differences read the timing error as noise).
     """
-    return noise_floor_report(psi, dt)["noise_floor"]
+    return noise_floor_report(psi, dt, t=t)["noise_floor"]

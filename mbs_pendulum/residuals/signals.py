@@ -40,6 +40,21 @@ def _sample_step(t: Array, rtol: float = 0.01) -> float:
     return dt
 
 
+def on_uniform_grid(t: Array, *series: Array | None, rtol: float = 0.01) -> tuple[Array, ...]:
+    """(t_u, series on t_u): t itself where its steps are uniform to rtol, else a uniform grid
+    at the median step over the same span with every (N, ...) series through a cubic spline
+    (None stays None) -- for the diagnostics that need equal steps; fits keep the record's times."""
+    t = np.asarray(t, dtype=float)
+    d = np.diff(t)
+    dt = float(np.median(d))
+    if np.max(np.abs(d - dt)) <= rtol * dt:
+        return (t, *series)
+    from scipy.interpolate import CubicSpline
+
+    tu = t[0] + dt * np.arange(int(np.floor((t[-1] - t[0]) / dt + 1e-9)) + 1)
+    return (tu, *(None if s is None else CubicSpline(t, np.asarray(s, float), axis=0)(tu) for s in series))
+
+
 def _xcorr_sums(a: Array, b: Array, max_lag: int) -> tuple[Array, Array]:
     """Raw lagged sums by FFT, columnwise: c[k] = sum_t a[t+k] b[t] for k = 0..L and for
     k = -L..-1 (returned separately as neg[k'] for k = -k', k' = 1..L). a, b: (N, c)."""

@@ -83,7 +83,7 @@ def test_window_state_fit_same_with_either_jacobian(problem_parts) -> None:
     structure, runs = problem_parts
     run = runs[1]
     values = structure.values()
-    model = structure.chain_model(values, run.u_t, run.u_full, run.switch_s, run.levels)
+    model = structure.model_for(values, run)
     guess = run.x0[:6] + np.array([0.01, -0.01, 0.02, 0.05, -0.05, 0.1])
     xs = fit_initial_state(model, run.t, run.psi, guess, structure.sensor_offset(values), 1.0)
     xf = fit_initial_state(model, run.t, run.psi, guess, structure.sensor_offset(values), 1.0, jacobian="fd",
