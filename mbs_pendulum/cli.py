@@ -19,7 +19,9 @@ from .cli_options import (
     add_out,
     add_quiet,
     add_set,
+    fraction,
     frequency_list,
+    joint_list,
     nonneg_float,
     positive_float,
     positive_int,
@@ -108,9 +110,25 @@ def cmd_virtual_rig(args: argparse.Namespace) -> int:
 
     overrides = parse_set(args.set)
     cfg = load_config(args.config, overrides)
+    if args.drive == "torque":
+        from .virtual_torque_rig import TorqueRigDesign, write_torque_rig
+
+        joints = args.joints or tuple(range(1, cfg.n_links + 1))
+        if bad := [j for j in joints if j > cfg.n_links]:
+            raise MbsPendulumError(f"--joints: the chain {cfg.name} has joints 1..{cfg.n_links}, not {bad[0]}")
+        d = TorqueRigDesign(joints=joints, signal=args.signal, record_s=args.record_s or 7.0,
+                            sample_rate_hz=args.sample_rate_hz or 500.0, noise_rad=args.noise_rad,
+                            torque_noise_nm=args.torque_noise_nm, jitter_s=args.jitter_s,
+                            drop_fraction=args.drop_fraction, seed=args.seed, runs=args.runs,
+                            frequencies_hz=args.frequencies or TorqueRigDesign().frequencies_hz)
+        prepare_out(args, resumable=False, config_document=config_document(cfg))
+        out = write_torque_rig(cfg, args.out, d)
+        write_truth(out, args.config, overrides, d)
+        print(f"wrote {out}/experiments.yaml")
+        return 0
     freqs = args.frequencies or RigDesign().periodic_hz
-    d = RigDesign(periodic_hz=freqs, record_s=args.record_s, transient_s=args.transient_s,
-                  sample_rate_hz=args.sample_rate_hz, noise_rad=args.noise_rad, seed=args.seed,
+    d = RigDesign(periodic_hz=freqs, record_s=args.record_s or 20.0, transient_s=args.transient_s,
+                  sample_rate_hz=args.sample_rate_hz or 100.0, noise_rad=args.noise_rad, seed=args.seed,
                   decaying_hz=None if args.no_decaying else 0.5, drive=args.drive)
     prepare_out(args, resumable=False, config_document=config_document(cfg))
     out = write_virtual_rig(cfg, args.out, d)
@@ -169,25 +187,41 @@ def build_parser() -> argparse.ArgumentParser:
     drive_timing_option(pr)
     pr.set_defaults(func=cmd_predict)
 
-    v = sub.add_parser("virtual-rig", help="write a paper-style experiment folder from a (true) model",
-                       description="Write a paper-style experiment folder from a (true) model, with the "
-                                   "true model (true_model.yaml) and the rig's settings (rig.json).")
+    v = sub.add_parser("virtual-rig", help="write an experiment folder from a (true) model",
+                       description="Write an experiment folder from a (true) model, with the true model "
+                                   "(true_model.yaml) and the rig's settings (rig.json): the paper's square-wave "
+                                   "design, or (--drive torque) a rig whose motors record their joint torques.")
     v.add_argument("config", metavar="CONFIG", help=presets)
     add_out(v, resumable=False)
     add_set(v)
     v.add_argument("--frequencies", type=frequency_list, default=None, metavar="F1,F2,...",
-                   help="comma-separated forcing frequencies [Hz] (default: the paper's eleven)")
-    v.add_argument("--record-s", type=positive_float, default=20.0, help="recorded time per run [s] (default 20)")
+                   help="comma-separated forcing frequencies [Hz] (default: the paper's five, 0.2,0.35,0.6,0.85,"
+                        "1.1; torque rig: 0.5,0.8,1.6, one per run and joint in turn)")
+    v.add_argument("--record-s", type=positive_float, default=None,
+                   help="recorded time per run [s] (default 20; torque rig 7)")
     v.add_argument("--transient-s", type=nonneg_float, default=100.0,
-                   help="time before recording [s] (default 100)")
-    v.add_argument("--sample-rate-hz", type=positive_float, default=100.0, help="sample rate [Hz] (default 100)")
+                   help="time before recording [s] (default 100; the torque rig starts at rest)")
+    v.add_argument("--sample-rate-hz", type=positive_float, default=None,
+                   help="sample rate [Hz] (default 100; torque rig 500)")
     v.add_argument("--noise-rad", type=nonneg_float, default=5e-4,
                    help="standard deviation of the angle noise [rad] (default 5e-4)")
     v.add_argument("--seed", type=int, default=0, help="random seed of noise and phases (default 0)")
     v.add_argument("--no-decaying", action="store_true", help="no decaying run (default: one at 0.5 Hz)")
-    v.add_argument("--drive", choices=["continuous", "clocked"], default="continuous",
-                   help="square wave in continuous time with a random phase per run (default), or held on "
-                        "the sample clock")
+    v.add_argument("--drive", choices=["continuous", "clocked", "torque"], default="continuous",
+                   help="square wave in continuous time with a random phase per run (default), held on the "
+                        "sample clock, or motors on --joints that record their torques (tau columns)")
+    t = v.add_argument_group("torque rig (--drive torque)")
+    t.add_argument("--joints", type=joint_list, default=None, metavar="J1,J2,...",
+                   help="the joints with a motor (default: every joint)")
+    t.add_argument("--signal", choices=["sine", "chirp", "multisine"], default="sine",
+                   help="the motors' torque signal (default sine)")
+    t.add_argument("--runs", type=positive_int, default=4, help="number of runs (default 4)")
+    t.add_argument("--torque-noise-nm", type=nonneg_float, default=0.01,
+                   help="standard deviation of the recorded torques' noise [N m] (default 0.01)")
+    t.add_argument("--jitter-s", type=nonneg_float, default=1.5e-3,
+                   help="each sample late by up to this [s] (default 1.5e-3)")
+    t.add_argument("--drop-fraction", type=fraction, default=0.01,
+                   help="share of samples lost (default 0.01)")
     v.set_defaults(func=cmd_virtual_rig)
 
     from .analysis.cli_commands import (

@@ -57,6 +57,29 @@ def frequency_list(text: str) -> tuple[float, ...]:
     return tuple(positive_float(s) for s in items)
 
 
+def joint_list(text: str) -> tuple[int, ...]:
+    """'1,2' -> (1, 2): distinct 1-based joint numbers."""
+    items = [s.strip() for s in text.split(",")]
+    try:
+        joints = tuple(int(s) for s in items)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}': give comma-separated joint numbers, e.g. 1,2") from None
+    if not joints or any(j < 1 for j in joints) or len(set(joints)) != len(joints):
+        raise argparse.ArgumentTypeError(f"'{text}': give distinct joint numbers 1, 2, ..., e.g. 1,2")
+    return joints
+
+
+def fraction(text: str) -> float:
+    """A number in [0, 1)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0.0 <= v < 1.0:
+        raise argparse.ArgumentTypeError(f"{text}: give a fraction in [0, 1)")
+    return v
+
+
 def add_out(p: argparse.ArgumentParser, resumable: bool, required: bool = True, default: str | None = None,
             what: str = "output folder") -> None:
     """``--out`` plus ``--overwrite`` (and ``--resume`` when the command can resume)."""

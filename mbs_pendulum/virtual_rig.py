@@ -278,11 +278,13 @@ def write_virtual_rig(truth: ChainConfig, out: str | Path, design: RigDesign | N
     return out
 
 
-def write_truth(out: str | Path, config: str | Path, overrides: dict | None, design: RigDesign) -> list[Path]:
+def write_truth(out: str | Path, config: str | Path, overrides: dict | None, design) -> list[Path]:
     """Write what the folder was made from: ``true_model.yaml`` (the config document with
-    the ``--set`` overrides; ``simulate`` accepts it) and ``rig.json`` (noise level [rad],
-    quantisation [rad], sample rate [Hz], record and transient [s], drive, seed, the
-    frequencies asked for [Hz] and the notes). Returns the files."""
+    the ``--set`` overrides; ``simulate`` accepts it) and ``rig.json`` (every setting of the
+    design -- ``RigDesign`` or ``virtual_torque_rig.TorqueRigDesign``: noise level [rad],
+    quantisation [rad], sample rate [Hz], record [s], drive, seed, the frequencies asked
+    for [Hz], the notes, ...). Returns the files."""
+    import dataclasses
     import json
 
     import yaml
@@ -296,8 +298,8 @@ def write_truth(out: str | Path, config: str | Path, overrides: dict | None, des
     model = out / "true_model.yaml"
     model.write_text(f"# the true model of this virtual rig (from {source})\n" + yaml.safe_dump(doc, sort_keys=False))
     rig = out / "rig.json"
-    keep = ("periodic_hz", "record_s", "transient_s", "decaying_hz", "decaying_record_s", "decaying_forced_s",
-            "sample_rate_hz", "noise_rad", "quantisation_rad", "amplitude_nm", "seed", "disturbance_nm",
-            "disturbance_hz", "drive", "notes")
-    rig.write_text(json.dumps({k: getattr(design, k) for k in keep}, indent=1) + "\n")
+    settings = {f.name: getattr(design, f.name) for f in dataclasses.fields(design) if f.name != "truth"}
+    if hasattr(design, "signal"):  # the torque rig (``virtual_torque_rig``)
+        settings["drive"] = "torque"
+    rig.write_text(json.dumps(settings, indent=1) + "\n")
     return [model, rig]
