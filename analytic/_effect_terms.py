@@ -748,6 +748,262 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                     Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
 
 
+@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
+def effect_parameter_forces(t, x, p, Q, n, oX):
+    """Add d r / d p of the joint and link terms of the effects that are on (their
+    coefficients' entries of p, and eps_j) to the columns of Q (n x p.size), r the generalized
+    force of analytic.dynamics (no amplitude guard: the derivative at a zero amplitude counts)."""
+    oE = 1 + n * n + 2 * n
+    o0 = oX + 21 + 0 * n
+    o1 = oX + 21 + 1 * n
+    o5 = oX + 21 + 5 * n
+    o6 = oX + 21 + 6 * n
+    o7 = oX + 21 + 7 * n
+    o8 = oX + 21 + 8 * n
+    o9 = oX + 21 + 9 * n
+    o10 = oX + 21 + 10 * n
+    o11 = oX + 21 + 11 * n
+    o12 = oX + 21 + 12 * n
+    o13 = oX + 21 + 13 * n
+    o14 = oX + 21 + 14 * n
+    o15 = oX + 21 + 15 * n
+    o16 = oX + 21 + 16 * n
+    o17 = oX + 21 + 17 * n
+    o18 = oX + 21 + 18 * n
+    o19 = oX + 21 + 19 * n
+    o20 = oX + 21 + 20 * n
+    o21 = oX + 21 + 21 * n
+    o22 = oX + 21 + 22 * n
+    o23 = oX + 21 + 23 * n
+    if p[oX + 1] != 0.0:  # stribeck
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (((1.0 * np.exp((-((w / p[o1 + j]) * (w / p[o1 + j]))))) * 0.6366197723675814) * np.arctan((eps * w)))
+            Q[j, o0 + j] -= d
+            if j > 0:
+                Q[j - 1, o0 + j] += d
+            d = (((p[o0 + j] * (np.exp((-((w / p[o1 + j]) * (w / p[o1 + j])))) * (-((((-(w * 1.0)) / (p[o1 + j] * p[o1 + j])) * (w / p[o1 + j])) + ((w / p[o1 + j]) * ((-(w * 1.0)) / (p[o1 + j] * p[o1 + j]))))))) * 0.6366197723675814) * np.arctan((eps * w)))
+            Q[j, o1 + j] -= d
+            if j > 0:
+                Q[j - 1, o1 + j] += d
+            d = (((p[o0 + j] * np.exp((-((w / p[o1 + j]) * (w / p[o1 + j]))))) * 0.6366197723675814) * ((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)))
+            Q[j, oE + j] -= d
+            if j > 0:
+                Q[j - 1, oE + j] += d
+    if p[oX + 3] != 0.0:  # joint_stiffness
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * (phi - p[o6 + j]))
+            Q[j, o5 + j] -= d
+            if j > 0:
+                Q[j - 1, o5 + j] += d
+            d = (p[o5 + j] * -1.0)
+            Q[j, o6 + j] -= d
+            if j > 0:
+                Q[j - 1, o6 + j] += d
+    if p[oX + 4] != 0.0:  # asymmetric_friction
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * abs((np.arctan((eps * w)) * 0.6366197723675814)))
+            Q[j, o7 + j] -= d
+            if j > 0:
+                Q[j - 1, o7 + j] += d
+            d = (p[o7 + j] * (np.sign((np.arctan((eps * w)) * 0.6366197723675814)) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
+            Q[j, oE + j] -= d
+            if j > 0:
+                Q[j - 1, oE + j] += d
+    if p[oX + 5] != 0.0:  # air_drag
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = ((-1.0 * abs(psi_dot)) * psi_dot)
+            Q[j, o8 + j] += d
+    if p[oX + 6] != 0.0:  # link_damping
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (-1.0 * psi_dot)
+            Q[j, o9 + j] += d
+    if p[oX + 7] != 0.0:  # discovered_const
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = 1.0
+            Q[j, o10 + j] += d
+    if p[oX + 8] != 0.0:  # discovered_cos2phi_sgn
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * (np.cos((2.0 * phi)) * (np.arctan((eps * w)) * 0.6366197723675814)))
+            Q[j, o11 + j] -= d
+            if j > 0:
+                Q[j - 1, o11 + j] += d
+            d = (p[o11 + j] * (np.cos((2.0 * phi)) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
+            Q[j, oE + j] -= d
+            if j > 0:
+                Q[j - 1, oE + j] += d
+    if p[oX + 9] != 0.0:  # discovered_cos_phi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * np.cos(phi))
+            Q[j, o12 + j] -= d
+            if j > 0:
+                Q[j - 1, o12 + j] += d
+    if p[oX + 10] != 0.0:  # discovered_cos_phi_sgn
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * (np.cos(phi) * (np.arctan((eps * w)) * 0.6366197723675814)))
+            Q[j, o13 + j] -= d
+            if j > 0:
+                Q[j - 1, o13 + j] += d
+            d = (p[o13 + j] * (np.cos(phi) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
+            Q[j, oE + j] -= d
+            if j > 0:
+                Q[j - 1, oE + j] += d
+    if p[oX + 11] != 0.0:  # discovered_cos_psi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * np.cos(psi))
+            Q[j, o14 + j] += d
+    if p[oX + 12] != 0.0:  # discovered_drift
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * (0.01 * t))
+            Q[j, o15 + j] += d
+    if p[oX + 13] != 0.0:  # discovered_psi_dot
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * psi_dot)
+            Q[j, o16 + j] += d
+    if p[oX + 14] != 0.0:  # discovered_sin2phi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * np.sin((2.0 * phi)))
+            Q[j, o17 + j] -= d
+            if j > 0:
+                Q[j - 1, o17 + j] += d
+    if p[oX + 15] != 0.0:  # discovered_sin2phi_sgn
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * (np.sin((2.0 * phi)) * (np.arctan((eps * w)) * 0.6366197723675814)))
+            Q[j, o18 + j] -= d
+            if j > 0:
+                Q[j - 1, o18 + j] += d
+            d = (p[o18 + j] * (np.sin((2.0 * phi)) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
+            Q[j, oE + j] -= d
+            if j > 0:
+                Q[j - 1, oE + j] += d
+    if p[oX + 16] != 0.0:  # discovered_sin2psi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * np.sin((2.0 * psi)))
+            Q[j, o19 + j] += d
+    if p[oX + 17] != 0.0:  # discovered_sin_phi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * np.sin(phi))
+            Q[j, o20 + j] -= d
+            if j > 0:
+                Q[j - 1, o20 + j] += d
+    if p[oX + 18] != 0.0:  # discovered_sin_phi_sgn
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * (np.sin(phi) * (np.arctan((eps * w)) * 0.6366197723675814)))
+            Q[j, o21 + j] -= d
+            if j > 0:
+                Q[j - 1, o21 + j] += d
+            d = (p[o21 + j] * (np.sin(phi) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
+            Q[j, oE + j] -= d
+            if j > 0:
+                Q[j - 1, oE + j] += d
+    if p[oX + 19] != 0.0:  # discovered_w3
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * ((w * w) * w))
+            Q[j, o22 + j] -= d
+            if j > 0:
+                Q[j - 1, o22 + j] += d
+    if p[oX + 20] != 0.0:  # discovered_w_abs_w
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            d = (1.0 * (abs(w) * w))
+            Q[j, o23 + j] -= d
+            if j > 0:
+                Q[j - 1, o23 + j] += d
+
+
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
 def bearing_on(p, n, oX):
     """Whether a bearing term (it reads the reaction force) is on."""

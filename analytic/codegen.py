@@ -138,6 +138,40 @@ def _jacobian_lines(at: Callable[[str, int | str], str], flags: list[str]) -> li
     return L
 
 
+def _parameter_lines(at: Callable[[str, int | str], str], flags: list[str]) -> list[str]:
+    """``effect_parameter_forces``: the joint and link terms' derivatives by their coefficients'
+    entries of p and by eps_j, added to the columns of Q (d r / d p, n x p.size), with the
+    signs of r: a joint term enters r_j with -1 and r_{j-1} with +1, a link term r_j with +1."""
+    from mbs_pendulum.effects.kernel_source import kernel_layout, term_parameter_jacobians
+    from mbs_pendulum.effects.terms import Source, State
+
+    per, _ = kernel_layout(_registry())
+    k_of = {f.name: k for k, f in enumerate(per)}
+    S = Source
+    state = State(phi=S("phi"), w=S("w"), psi=S("psi"), psi_dot=S("psi_dot"), eps=S("eps"), t=S("t"))
+    jac = term_parameter_jacobians(_registry(), state, lambda name: at(name, "j"))
+    L = ["", "", _NB_CALL, "def effect_parameter_forces(t, x, p, Q, n, oX):",
+         '    """Add d r / d p of the joint and link terms of the effects that are on (their',
+         "    coefficients' entries of p, and eps_j) to the columns of Q (n x p.size), r the generalized",
+         '    force of analytic.dynamics (no amplitude guard: the derivative at a zero amplitude counts)."""',
+         "    oE = 1 + n * n + 2 * n", "#OFFSETS"]
+    for tj in jac:
+        L += [f"    if p[oX + {1 + flags.index(tj.effect)}] != 0.0:  # {tj.effect}",
+              "        for j in range(n):",
+              "            psi = x[j]", "            psi_dot = x[n + j]",
+              "            phi = psi - (x[j - 1] if j > 0 else 0.0)",
+              "            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)", "            eps = p[oE + j]"]
+        own = "-" if tj.kind == "joint" else "+"
+        cols = [(f"o{k_of[name]} + j", expr) for name, expr in tj.derivatives.items()]
+        if tj.d_eps != "0.0":
+            cols.append(("oE + j", tj.d_eps))
+        for col, expr in cols:
+            L += [f"            d = {expr}", f"            Q[j, {col}] {own}= d"]
+            if tj.kind == "joint":
+                L += ["            if j > 0:", f"                Q[j - 1, {col}] {_flip(own)}= d"]
+    return L
+
+
 def effect_module_source() -> str:
     """Source of analytic/_effect_terms.py: the layout of the effects' block of p and the
     loop form of the effect terms (any n)."""
@@ -194,6 +228,7 @@ def effect_module_source() -> str:
               "        work[wr] += x[2 * n] - me  # the drive applies tau_m, not M_e",
               f"        out[2 * n] = (me - x[2 * n]) / {lag}"]
     L += _jacobian_lines(at, flags)
+    L += _parameter_lines(at, flags)
     bearing = _terms(at, "j", "phi", "w", "x[j]", "x[n + j]", "p[oE + j]", load="load")
     on = " or ".join(f"p[oX + {1 + flags.index(ts.effect)}] != 0.0" for ts in bearing) or "False"
     L += ["", "", _NB, "def bearing_on(p, n, oX):", '    """Whether a bearing term (it reads the reaction force) is on."""',

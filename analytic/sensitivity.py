@@ -24,10 +24,11 @@ M alpha = r and w = psi_dot,
     drive     Q_1 = 1 (tau_const), sin(omega t + phi) (q), q t cos(omega t + phi) (omega),
               q cos(omega t + phi) (phi).
 
-With an effect on (joint and link terms), d f / d p along each column of d p / d z is taken
-by central differences of the compiled field (step 1e-6 in the scaled unknown z: truncation
-~1e-12, round-off ~1e-10), since an effect may also read the base entries (Stribeck reads
-eps_j). A bearing term or a drive lag (``dynamics.smooth_effects`` false) is not covered.
+With an effect on (joint and link terms), its entries of the effects' block add their own
+columns, d r / d p_e of each term by its coefficients and by the eps_j it may read (Stribeck
+does), generated from each effect's ``torque`` by forward-mode differentiation
+(``_effect_terms.effect_parameter_forces``, ``analytic.codegen``). A bearing term or a drive
+lag (``dynamics.smooth_effects`` false) is not covered.
 
 At a switch of a piecewise-constant drive at t_s(z) the state is continuous and f jumps
 from f- to f+; a later switch runs longer on f-:
@@ -46,7 +47,6 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._unrolled import rhs_into
 from .chain import Array
 from ._dop853_steps import error_norm
 from .dop853_wide import dense_coefficients_wide, error_norm_wide, stage_sum_wide
@@ -54,12 +54,11 @@ from .dop853 import ONE, ZERO, C, N_STAGES, state_token, copy_into, copy_row, ev
 from .dynamics import ChainModel, force_jacobian, kernel_work, smooth_effects, work_size
 from .integrate import IntegrationError, set_piece
 from .layout import base_size, base_size_nb, drive_offset, input_offset
+from ._effect_terms import effect_parameter_forces
 from .parameter_derivatives import parameter_forces
 from .kernel_select import rhs_sized, sensitivity_free_sized
 
 TWO_OVER_PI = 2.0 / np.pi
-#: central-difference step in the scaled unknowns for d f / d p with effects on
-DIRECTION_STEP = 1e-6
 #: the sensitivities' error is controlled at this multiple of the state's rtol (1e3: ~1e-6 of
 #: the Jacobian at the identification's rtol 1e-9) and at the state's atol (a column of a
 #: weak parameter is small: its entries need the absolute bound)
@@ -74,7 +73,7 @@ def sensitivity_field(t, y, out, p, fx, V, m_p, rows, buf):
     (initial states, switch instants) have no forcing term. rows: the base entries of p
     where V has a nonzero row (the others add nothing to Q V). fx: the kernels' scratch
     (None without effects, ``kernel_work``). buf: ``sensitivity_buffers(p)``."""
-    work, Rp, Rw, vec, acc, Q, pp, fp, fm = buf
+    work, Rp, Rw, vec, acc, Q = buf
     n = int(p[0])
     ns = 2 * n
     m = (y.size - ns) // ns
@@ -95,9 +94,15 @@ def sensitivity_field(t, y, out, p, fx, V, m_p, rows, buf):
             rw = Rw[i, k]
             for c in range(m):
                 dS[n + i, c] += rp * S[k, c] + rw * S[n + k, c]
-    effects = fx is not None and p[base_size_nb(n)] != 0.0  # the effects switch
-    if m_p > 0 and not effects:
+    oX = base_size_nb(n)
+    effects = fx is not None and p[oX] != 0.0  # the effects switch
+    if m_p > 0:
         parameter_forces(t, x, p, acc, work, Q)
+        if effects:  # the joint and link terms' d r / d p (generated): their entries, and eps
+            for i in range(n):
+                for e in range(oX, p.size):
+                    Q[i, e] = 0.0
+            effect_parameter_forces(t, x, p, Q, n, oX)
         for r in range(rows.size):
             e = rows[r]
             for i in range(n):
@@ -106,21 +111,6 @@ def sensitivity_field(t, y, out, p, fx, V, m_p, rows, buf):
                     for c in range(m_p):
                         dS[n + i, c] += q * V[e, c]
     _chol_solve_columns(work, n, dS[n:], m)
-    if m_p > 0 and effects:  # an effect on: central differences of the field along each column of V
-        for c in range(m_p):
-            _along(p, V, c, DIRECTION_STEP, pp)
-            rhs_into(t, x, fp, pp, fx)
-            _along(p, V, c, -DIRECTION_STEP, pp)
-            rhs_into(t, x, fm, pp, fx)
-            for i in range(n):
-                dS[n + i, c] += (fp[n + i] - fm[n + i]) / (2.0 * DIRECTION_STEP)
-
-
-@nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
-def _along(p, V, c, step, out):
-    """out = p + step V[:, c]."""
-    for e in range(p.size):
-        out[e] = p[e] + step * V[e, c]
 
 
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
@@ -314,10 +304,10 @@ def _segments(cuts, taus, dtaus, inputs, dinputs, cut_col, cut_dt, y0, rtol, ato
 
 
 def sensitivity_buffers(p: Array) -> tuple:
-    """Scratch of ``sensitivity_field`` for p: (work, Rp, Rw, vec, acc, Q, pp, fp, fm)."""
+    """Scratch of ``sensitivity_field`` for p: (work, Rp, Rw, vec, acc, Q)."""
     n = int(p[0])
     return (np.empty(work_size(n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros(2 * n + 1), np.zeros(n),
-            np.zeros((n, base_size(n))), p.copy(), np.zeros(2 * n), np.zeros(2 * n))
+            np.zeros((n, p.size)))
 
 
 class SensitivityRun:
@@ -360,10 +350,12 @@ class SensitivityRun:
         if self.dinputs.shape[0] and self.dinputs.shape != (pieces, 2 * n, self.m_p):
             raise ValueError(f"dinput_dz needs shape ({pieces}, {2 * n}, {self.m_p}), got {self.dinputs.shape}")
         self.fx = kernel_work(p)
-        varying = np.arange(base_size(n)) == self.i_tau
+        varying = np.arange(p.size) == self.i_tau
         if self.dinputs.shape[0]:  # the input's rows are written per piece
             varying[input_offset(n) + 2:base_size(n)] = True
-        self.rows = np.flatnonzero(np.any(V[:base_size(n)] != 0.0, axis=1) | varying).astype(np.int64)
+        # the rows of V that move p: the base section's (``parameter_derivatives``) and, with an
+        # effect on, its block's (``_effect_terms.effect_parameter_forces``)
+        self.rows = np.flatnonzero(np.any(V != 0.0, axis=1) | varying).astype(np.int64)
         self.p, self.V, self.buf = p, V, sensitivity_buffers(p)
         self.n2 = state_token(self.ns)  # the kernels of this n only (``kernel_select``)
         self.rtol, self.atol, self.max_steps = float(rtol), float(atol), int(max_steps)

@@ -120,6 +120,7 @@ def cmd_virtual_rig(args: argparse.Namespace) -> int:
                             sample_rate_hz=args.sample_rate_hz or 500.0, noise_rad=args.noise_rad,
                             torque_noise_nm=args.torque_noise_nm, jitter_s=args.jitter_s,
                             drop_fraction=args.drop_fraction, seed=args.seed, runs=args.runs,
+                            zero_spread_rad=args.zero_spread_rad,
                             frequencies_hz=args.frequencies or TorqueRigDesign().frequencies_hz)
         prepare_out(args, resumable=False, config_document=config_document(cfg))
         out = write_torque_rig(cfg, args.out, d)
@@ -222,6 +223,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="each sample late by up to this [s] (default 1.5e-3)")
     t.add_argument("--drop-fraction", type=fraction, default=0.01,
                    help="share of samples lost (default 0.01)")
+    t.add_argument("--zero-spread-rad", type=nonneg_float, default=0.0,
+                   help="each run's encoders zeroed off the rest position by a normal offset of this spread "
+                        "[rad] (default 0)")
     v.set_defaults(func=cmd_virtual_rig)
 
     from .analysis.cli_commands import (

@@ -42,6 +42,12 @@ class Run:
     tau: Array | None = None
     tau_joints: tuple[int, ...] = ()
     tau_cmd: Array | None = None
+    #: the record the run was cut from (the manifest's ``record``; default its file): runs of
+    #: one record share the sensors' zero (``effects.record_zero``)
+    record: str = ""
+
+    def __post_init__(self) -> None:
+        self.record = self.record or self.file or self.name
 
     @property
     def n_links(self) -> int:
@@ -91,6 +97,14 @@ class ExperimentSet:
     def torque_driven(self) -> bool:
         """Some run carries measured joint torques: they drive the model (``tau`` columns)."""
         return any(r.torque_driven for r in self.runs)
+
+    @property
+    def records(self) -> dict[str, str]:
+        """record -> its label (the name of its first run), in the order of the runs."""
+        out: dict[str, str] = {}
+        for r in self.runs:
+            out.setdefault(r.record, r.name)
+        return out
 
     @property
     def torque_joints(self) -> tuple[int, ...]:
@@ -261,6 +275,7 @@ def read_experiments(folder: str | Path) -> ExperimentSet:
             run_from_columns(
                 str(e.get("name", Path(str(e["file"])).stem)), cols,
                 kind=str(e.get("kind", "free")), frequency_hz=e.get("frequency_hz"), file=str(e["file"]),
+                record=str(e.get("record") or e["file"]),
             )
         )
     sr = manifest.get("sample_rate_hz")

@@ -120,7 +120,7 @@ def predict_run(cfg: ChainConfig, run: Run, amplitude_nm: float | None, ic_windo
 
         raise MbsPendulumError(f"the model {cfg.name} has {cfg.n_links} links, run {run.name} has {run.n_links}")
     model = model or model_for_run(cfg, run, amplitude_nm)
-    offset = np.zeros(run.n_links) if cfg.sensor_offset_rad is None else cfg.sensor_offset_rad
+    offset = cfg.measurement_offset(run.record)
     x0 = initial_state_from_data(run)
     x0[: run.n_links] -= offset  # the sensors read psi + offset
     scored = None

@@ -298,7 +298,7 @@ def write_truth(out: str | Path, config: str | Path, overrides: dict | None, des
     model = out / "true_model.yaml"
     model.write_text(f"# the true model of this virtual rig (from {source})\n" + yaml.safe_dump(doc, sort_keys=False))
     rig = out / "rig.json"
-    settings = {f.name: getattr(design, f.name) for f in dataclasses.fields(design) if f.name != "truth"}
+    settings = {f.name: getattr(design, f.name) for f in dataclasses.fields(design) if f.name not in ("truth", "zeros")}
     if hasattr(design, "signal"):  # the torque rig (``virtual_torque_rig``)
         settings["drive"] = "torque"
     rig.write_text(json.dumps(settings, indent=1) + "\n")

@@ -10,7 +10,8 @@ that torque on a grid 20 times finer than the record (the torque between samples
 signal's, not the record's interpolant). The rig then samples unlike the model's own
 conventions: times jittered late by up to ``jitter_s`` with a share ``drop_fraction`` of
 samples lost, angles with Gaussian noise and encoder quantisation, velocities (the motors'
-reading) with noise, torques s_j(t_k) with noise ``torque_noise_nm``. Runs start at rest.
+reading) with noise, torques s_j(t_k) with noise ``torque_noise_nm``; with ``zero_spread_rad``
+each run (its own record) reads its angles from its own zero. Runs start at rest.
 """
 
 from __future__ import annotations
@@ -52,8 +53,13 @@ class TorqueRigDesign:
     torque_noise_nm: float = 0.01
     jitter_s: float = 1.5e-3
     drop_fraction: float = 0.01
+    #: each record's encoders zeroed where the pendulum rested: an angle offset per run and link,
+    #: drawn normal with this spread [rad] (0: none; the DFKI rig's are ~0.03 rad)
+    zero_spread_rad: float = 0.0
     seed: int = 0
     notes: list[str] = field(default_factory=list)
+    #: filled by write_torque_rig: each run's zero offsets [rad] (by name; written to no file)
+    zeros: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.signal not in SIGNALS:
@@ -95,8 +101,8 @@ def sample_times(design: TorqueRigDesign, rng: np.random.Generator) -> np.ndarra
 
 
 def record_run(cfg: ChainConfig, design: TorqueRigDesign, run: int,
-               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(t, psi, omega, tau) as the rig records one run (module docstring)."""
+               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(t, psi, omega, tau, the run's zero offsets [rad]) as the rig records one run (module docstring)."""
     model, n = cfg.model, cfg.n_links
     amplitude = design.amplitude_nm or 0.3 * float(np.max(model.lumped.M))
     t_fine = np.linspace(0.0, design.record_s, int(round(design.record_s * design.sample_rate_hz)) * FINE + 1)
@@ -111,6 +117,8 @@ def record_run(cfg: ChainConfig, design: TorqueRigDesign, run: int,
     truth = ChainModel(model.lumped, model.resistance, true_input, model.effects, model.loads, model.coupling_kgm2)
     tr = integrate(truth, np.zeros(2 * n), t_rec, rtol=1e-11, atol=1e-13)
     psi = tr.psi + (0.0 if cfg.sensor_offset_rad is None else cfg.sensor_offset_rad)
+    zero = rng.normal(0.0, design.zero_spread_rad, n) if design.zero_spread_rad > 0 else np.zeros(n)
+    psi = psi + zero  # the record's zero: where the encoders were zeroed
     psi = psi + rng.normal(0.0, design.noise_rad, psi.shape)
     if design.quantisation_rad > 0:
         psi = np.round(psi / design.quantisation_rad) * design.quantisation_rad
@@ -118,7 +126,7 @@ def record_run(cfg: ChainConfig, design: TorqueRigDesign, run: int,
     tau = s_rec.copy()
     for j in design.joints:
         tau[:, j - 1] += rng.normal(0.0, design.torque_noise_nm, t_rec.size)
-    return t_rec, psi, omega, tau
+    return t_rec, psi, omega, tau, zero
 
 
 def write_torque_rig(cfg: ChainConfig, out: str | Path, design: TorqueRigDesign | None = None) -> Path:
@@ -131,8 +139,9 @@ def write_torque_rig(cfg: ChainConfig, out: str | Path, design: TorqueRigDesign 
     rng = np.random.default_rng(design.seed)
     entries = []
     for k in range(design.runs):
-        t, psi, omega, tau = record_run(cfg, design, k, rng)
+        t, psi, omega, tau, zero = record_run(cfg, design, k, rng)
         name = f"{design.signal}_{k + 1:02d}"
+        design.zeros[name] = zero
         cols = {f"tau{j}": tau[:, j - 1] for j in design.joints}
         write_run_csv(out / f"{name}.csv", t, psi, omega, tau=cols,
                       comment=f"virtual torque rig, {design.signal} on joints {', '.join(map(str, design.joints))}")

@@ -77,6 +77,17 @@ class ChainConfig:
     #: how recorded joint torques become the torques on the links (gain, offset, lag,
     #: interpolation; ``analytic.joint_torque``): set when the forcing is ``joint_torque``
     torque_drive: TorqueDrive | None = None
+    #: the sensors' zero of each record the model has seen: record -> (n,) offsets [rad]
+    #: (``effects.record_zero``); a run of another record gets none
+    record_offsets: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def measurement_offset(self, record: str | None = None) -> np.ndarray:
+        """What the sensors add to the angles [rad] (n,): the global offsets plus the zero of
+        ``record`` where the model has one."""
+        off = np.zeros(self.n_links) if self.sensor_offset_rad is None else np.array(self.sensor_offset_rad, float)
+        if record is not None and record in self.record_offsets:
+            off = off + self.record_offsets[record]
+        return off
 
     def torque_input(self, t_s: np.ndarray, tau_nm: np.ndarray) -> JointTorqueInput:
         """The model's input from a torque record tau_nm (samples, n) at t_s [s]: through this
@@ -281,4 +292,5 @@ def build_config(raw: Any, source: str | None = None, base: Path | None = None) 
         name=spec.name, model=model, physical=physical,
         x0=np.concatenate([psi, omega]), t_eval=t_eval, backend=sim.backend, rtol=sim.rtol, atol=sim.atol,
         spec=spec, source=source, sensor_offset_rad=sensor_offset, limiters=contacts, torque_drive=torque_drive,
+        record_offsets=ctx.record_offsets,
     )

@@ -109,6 +109,8 @@ class BuildContext:
     inertia_diag: np.ndarray | None = None
     #: the recorded-torque drive's motor model: "gain" (n,), "offset_nm" (n,) (``analytic.joint_torque``)
     drive: dict[str, Any] = field(default_factory=dict)
+    #: angle offsets [rad] (n,) by record (``effects.record_zero``)
+    record_offsets: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass
@@ -192,6 +194,10 @@ class Effect:
     drives: ClassVar[tuple[str, ...]] = ("none", "square", "torque")
     #: torque rigs: offered only at joints with a measured torque (a motor's own term)
     driven_joints_only: ClassVar[bool] = False
+    #: terms not offered beside this one (and this one not beside them): the pair is not determined
+    excludes: ClassVar[tuple[str, ...]] = ()
+    #: the term's parameters are one per record of the data (``record_parameters``, ``effects.record_zero``)
+    per_record: ClassVar[bool] = False
 
     def torque(self, s: State, c: Any, ops: Any) -> Any:
         """The term at one joint/link: M_Rj added to the joint resistance ("joint",

@@ -134,3 +134,38 @@ def term_jacobians(registry: dict[str, Effect], state: State, field_at: Callable
         derivs = {v: Source.of(d.grad[v]).text if v in d.grad else "0.0" for v in VARIABLES}
         out.append(TermJacobian(e.name, e.kernel_term, guard, derivs))
     return out
+
+
+@dataclass(frozen=True)
+class TermParameterJacobian:
+    """One effect's term at one index: its partial derivatives by the kernel fields of its
+    coefficients (name -> source) and by the joint's eps ("0.0" where it does not read it)."""
+
+    effect: str
+    kind: str
+    derivatives: dict[str, str]
+    d_eps: str
+
+
+def term_parameter_jacobians(registry: dict[str, Effect], state: State, field_at: Callable[[str], str],
+                             kinds: tuple[str, ...] = ("joint", "link")) -> list[TermParameterJacobian]:
+    """The partial derivatives of the terms of the given kinds at one index by their own
+    coefficients and by eps (the base section's regularisation, which a term may read), traced
+    with forward-mode ``Dual`` numbers over ``Source`` values: the exact d r / d p of the
+    effects' entries for the variational equations. No amplitude guard: at a zero amplitude
+    the derivative by it is what a fit started from 'off' needs."""
+    out = []
+    dual = dual_ops(SOURCE_OPS)
+    for e in kernel_effects(registry):
+        if e.kernel_term not in kinds:
+            continue
+        coef = e.kernel_coefficients()
+        c = Coefficients({k.sym: Dual(Source(field_at(k.kernel_field)), {k.kernel_field: 1.0}) for k in coef})
+        s = State(phi=state.phi, w=state.w, psi=state.psi, psi_dot=state.psi_dot,
+                  eps=Dual(state.eps, {"__eps__": 1.0}), t=state.t, load=state.load)
+        d = Dual.of(e.torque(s, c, dual))
+        derivs = {k.kernel_field: Source.of(d.grad[k.kernel_field]).text if k.kernel_field in d.grad else "0.0"
+                  for k in coef}
+        d_eps = Source.of(d.grad["__eps__"]).text if "__eps__" in d.grad else "0.0"
+        out.append(TermParameterJacobian(e.name, e.kernel_term, derivs, d_eps))
+    return out

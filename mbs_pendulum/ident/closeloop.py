@@ -58,7 +58,7 @@ from .fitting import (
 )
 from .discovery import DiscoveryResult, DiscoverySettings, discover
 from .input_noise import input_noise_floor
-from .parameters import EffectTerm, ModelStructure, effect_parameters
+from .parameters import EffectTerm, ModelStructure
 from .problem import IdentificationProblem, RunData, estimate_noise_floor, prepare_runs
 from .shooting import HorizonPlan, plan_stages
 from .validation import LATER_FRACTION, heldout_rms, split_for_validation
@@ -155,6 +155,8 @@ def amplitude_starts(structure: ModelStructure, term: EffectTerm, base: dict[str
     from ..effects import REGISTRY
 
     effect = REGISTRY[term.name]
+    if effect.per_record:  # an offset per record: its size is not one scale to scan
+        return []
     names = [effect.parameter_name(c, term.index) for c in effect.coefficients if c.amplitude]
     out = []
     for k in AMPLITUDE_DECADES:
@@ -178,7 +180,7 @@ def refit_from_starts(current: IdentificationResult, prior: dict[str, float], ca
     # the prior's base parameters with the screened effect values, and with the effects off
     start_prior = {**screened, **{k: v for k, v in prior.items() if k in screened}}
     start_off = {**s.values(), **{k: v for k, v in prior.items() if k in screened}}
-    start_off.update({p.name: p.value for p in effect_parameters(cand["term"], 1.0)})
+    start_off.update({p.name: p.value for p in s.term_parameters(cand["term"])})
     values = [start_prior, start_off] + amplitude_starts(s, cand["term"], start_off)
     starts = [cand["z"]] + [prob.pack(v, current.x0s) for v in values]
     results = _pool_map(_screen_one, [(s, runs, z, max(iterations // 4, 4)) for z in starts], workers)
@@ -257,7 +259,7 @@ def discovery_round(current: IdentificationResult, prior: dict[str, float], runs
         s = current.structure.with_term(c.term)
         prob = IdentificationProblem(s, runs, current.problem.estimate_initial_conditions)
         start = s.values()
-        for p in effect_parameters(c.term, 1.0):
+        for p in s.term_parameters(c.term):
             q = s.parameter(p.name)
             start[p.name] = float(np.clip(c.coefficient_nm, q.lower, q.upper))
         jobs.append((s, runs, prob.pack(start, current.x0s), settings.screen_iterations))

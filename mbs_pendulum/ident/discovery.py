@@ -47,10 +47,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from analytic import IntegrationError, integrate
+from analytic.joint_torque import generalized_forces
 
 from ..effects import REGISTRY
 from ..effects.dictionary import DictionaryTerm
 from ..residuals.equation_error import effect_lhs, motion
+from ..residuals.noise import divided_differences
+from ..residuals.signals import on_uniform_grid
 from ..residuals.weak_form import base_columns, weak_residual, window_integrals
 from .parameters import EffectTerm, ModelStructure
 from .problem import IdentificationProblem, RunData
@@ -138,13 +141,18 @@ def weak_regression(structure: ModelStructure, values: dict[str, float], runs: l
     and links; the unit-coefficient columns of ``terms``; and the base model's own linear
     parameters' columns (inertia, gravity, eq. 3's friction), whose span a discovered term
     must leave. Sensor offsets are removed from the angles first."""
-    offset = structure.sensor_offset(values)
     ys, thetas, phis = [], [], []
     for run in runs:
+        offset = structure.sensor_offset(values, run.record)
         model = structure.model_for(values, run)
-        drive = None if run.u is None else np.array([model.forcing.value(float(t)) for t in run.t])
+        t, psi = run.t, run.psi
+        if run.tau is not None:  # measured torques: the model's generalized forces, on equal steps
+            t, psi = on_uniform_grid(run.t, run.psi)
+            drive = generalized_forces(model.forcing.joint_torques(t))
+        else:
+            drive = None if run.u is None else np.array([model.forcing.value(float(tk)) for tk in run.t])
         try:
-            wr = weak_residual(model, run.t, run.psi - offset, drive, st.window_s, st.smooth_s, st.polyorder)
+            wr = weak_residual(model, t, psi - offset, drive, st.window_s, st.smooth_s, st.polyorder)
         except ValueError:
             continue
         ps, pd, tt, win = wr["psi"], wr["psi_dot"], wr["t"], wr["windows"]
@@ -219,14 +227,21 @@ def _share(Tn: np.ndarray, yw: np.ndarray, stable: np.ndarray, k: int, rss_all: 
     return float((rss_k - rss_all) / max(rss0, 1e-300))
 
 
-def noise_spread(psi: np.ndarray) -> np.ndarray:
+def noise_spread(psi: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
     """Each link's angle noise [rad] from the samples' fourth differences,
 
         sigma_i = 1.4826 MAD(d4 psi_i) / sqrt(70)
 
     (d4 = (1, -4, 6, -4, 1): white noise of spread sigma gives d4 a spread of sqrt(70) sigma;
     a motion's own fourth difference, ~psi^(4) dt^4, adds little: on clean free runs of C1
-    at 200 Hz this estimate is 4e-7 to 6e-5 rad, against 2e-4 rad of added noise)."""
+    at 200 Hz this estimate is 4e-7 to 6e-5 rad, against 2e-4 rad of added noise). With the
+    sample times t of an irregular record, the fourth divided differences at those times
+    scaled to unit weight norm (``residuals.noise.divided_differences``: spread sigma)."""
+    if t is not None and t.size > 5:
+        d = np.diff(t)
+        if np.max(np.abs(d - np.median(d))) > 0.01 * np.median(d):
+            d4 = divided_differences(np.asarray(t, float), psi, 4)
+            return 1.4826 * np.median(np.abs(d4 - np.median(d4, axis=0)), axis=0)
     d4 = np.diff(psi, 4, axis=0)
     if d4.shape[0] == 0:
         return np.zeros(psi.shape[1])
@@ -242,10 +257,10 @@ def model_motion(structure: ModelStructure, values: dict[str, float], runs: list
     Coriolis terms) turn its variance into a torque that follows the motion. A run the model
     cannot integrate within the fit's own step budget (``IdentificationProblem.max_steps_per_s``)
     is left out."""
-    offset = structure.sensor_offset(values)
     rng = np.random.default_rng(seed)
     out = []
     for run in runs:
+        offset = structure.sensor_offset(values, run.record)
         model = structure.model_for(values, run)
         x0 = np.array(run.x0, dtype=float)
         x0[:structure.n] -= offset
@@ -254,7 +269,7 @@ def model_motion(structure: ModelStructure, values: dict[str, float], runs: list
             psi = integrate(model, x0, run.t, rtol=1e-10, atol=1e-12, max_steps=steps).psi
         except (IntegrationError, ValueError):
             continue
-        noise = rng.normal(0.0, 1.0, psi.shape) * noise_spread(run.psi)
+        noise = rng.normal(0.0, 1.0, psi.shape) * noise_spread(run.psi, run.t)
         out.append(replace(run, psi=psi + offset + noise))
     return out
 

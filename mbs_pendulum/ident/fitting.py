@@ -54,9 +54,12 @@ def build_structure(cfg: ChainConfig, data: ExperimentSet) -> tuple[ModelStructu
     s = ModelStructure.from_model(cfg.model, cfg.spec.resistance.convention == "paper", data.amplitude_nm)
     drive = "torque" if data.torque_driven else "square" if data.amplitude_nm is not None else "none"
     interpolation = cfg.torque_drive.interpolation if cfg.torque_drive is not None else "linear"
-    s = replace(s, drive=drive, torque_joints=data.torque_joints, interpolation=interpolation)
+    s = replace(s, drive=drive, torque_joints=data.torque_joints, interpolation=interpolation, records=data.records)
     for t in terms:
         s = s.with_term(t)
+    # a config's record zeros are named by record: the structure names them by the data's labels
+    vals = {(f"{k.split('@', 1)[0]}@{data.records[k.split('@', 1)[1]]}" if k.startswith("zero") and "@" in k
+             and k.split("@", 1)[1] in data.records else k): v for k, v in vals.items()}
     s = s.with_values(vals)
     names = s.names
     for k, name in enumerate(ident.fixed):

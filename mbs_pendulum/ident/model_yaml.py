@@ -39,7 +39,9 @@ def model_document(structure: ModelStructure, values: dict[str, float], base: Ch
         doc["chain"]["lumped"]["masses_kg"] = list(base.spec.chain.lumped.masses_kg)
     effects: dict[str, Any] = {}
     for name in dict.fromkeys(t.name for t in structure.terms):
-        block = REGISTRY[name].yaml_block(values, structure.indices_of(name), n)
+        effect = REGISTRY[name]
+        block = (effect.yaml_block(values, structure.indices_of(name), n, records=structure.records)
+                 if effect.per_record else effect.yaml_block(values, structure.indices_of(name), n))
         if block is not None:
             effects[name] = block
     if effects:

@@ -124,6 +124,8 @@ class ModelStructure:
     #: torque rigs: the 1-based joints with a measured torque, and the record's interpolation
     torque_joints: tuple[int, ...] = ()
     interpolation: str = "linear"
+    #: the data's records -> their labels (``data.ExperimentSet.records``; ``effects.record_zero``)
+    records: dict[str, str] = field(default_factory=dict)
 
     @classmethod
     def from_model(cls, model: ChainModel, paper_convention: bool = True, amplitude_nm: float | None = None,
@@ -180,18 +182,26 @@ class ModelStructure:
         params = [replace(p, value=float(values.get(p.name, p.value))) for p in self.parameters]
         return replace(self, parameters=params)
 
+    def term_parameters(self, term: EffectTerm, scale: float = 1.0) -> list[Parameter]:
+        """The parameters ``term`` adds to this structure, at 'off' (``effect_parameters``; one
+        per record and channel for a per-record term)."""
+        effect = REGISTRY.get(term.name)
+        if effect is not None and effect.per_record:
+            return effect.record_parameters(self.n, self.records)
+        return effect_parameters(term, scale)
+
     def with_term(self, term: EffectTerm) -> "ModelStructure":
         if term in self.terms:
             return self
         scale = max((p.value for p in self.parameters if p.name.startswith("T") and p.name[1:].isdigit()),
                     default=1e-3)
-        return replace(self, parameters=self.parameters + effect_parameters(term, scale), terms=self.terms + [term])
+        return replace(self, parameters=self.parameters + self.term_parameters(term, scale), terms=self.terms + [term])
 
     def without_term(self, term: EffectTerm) -> "ModelStructure":
         """The structure with term and its parameters removed (the inverse of ``with_term``)."""
         if term not in self.terms:
             return self
-        names = {p.name for p in effect_parameters(term, 1.0)}
+        names = {p.name for p in self.term_parameters(term)}
         return replace(self, parameters=[p for p in self.parameters if p.name not in names],
                        terms=[t for t in self.terms if t != term])
 
@@ -200,9 +210,12 @@ class ModelStructure:
         (``Effect.offered_for``; default this structure's ``drive``; a motor's own term only at
         joints with a measured torque; the dictionary's terms only through discovery)."""
         drive = drive or self.drive
+        present = {t.name for t in self.terms}
         out = []
         for name, effect in REGISTRY.items():
-            if not effect.offered_for(drive):
+            if not effect.offered_for(drive) or present & set(effect.excludes):
+                continue
+            if any(name in REGISTRY[p].excludes for p in present if p in REGISTRY):
                 continue
             out += [EffectTerm(name, k) for k in effect.indices(self.n)
                     if not (effect.driven_joints_only and k not in self.torque_joints)]
@@ -242,7 +255,7 @@ class ModelStructure:
         the motor model's gains, offsets and lag; the others leave the drive as it is."""
         if self.drive != "torque":
             return ["dq"]
-        return [p.name for t in self.terms if t.name in self.DRIVE_TERMS for p in effect_parameters(t, 1.0)]
+        return [p.name for t in self.terms if t.name in self.DRIVE_TERMS for p in self.term_parameters(t)]
 
     def torque_drive(self, v: dict[str, float]) -> TorqueDrive:
         """The motor model at v: tau_j = (1 + dgain_j) y_j + tau_off_j, y the record through the
@@ -275,8 +288,14 @@ class ModelStructure:
             return SwitchedForcing(switch_s, levels, self.amplitude_nm, v.get("dq", 0.0))
         return RecordedForcing(t, u, self.amplitude_nm, v.get("dq", 0.0))
 
-    def sensor_offset(self, v: dict[str, float]) -> np.ndarray:
-        return np.array([v.get(f"delta{k}", 0.0) for k in range(1, self.n + 1)])
+    def sensor_offset(self, v: dict[str, float], record: str | None = None) -> np.ndarray:
+        """What the sensors add to the angles [rad] (n,) at v: the global offsets delta_k plus,
+        for a run of ``record``, that record's zero (``effects.record_zero``)."""
+        off = np.array([v.get(f"delta{k}", 0.0) for k in range(1, self.n + 1)])
+        label = self.records.get(record) if record is not None else None
+        if label is not None and "record_zero" in (t.name for t in self.terms):
+            off = off + np.array([v.get(f"zero{k}@{label}", 0.0) for k in range(1, self.n + 1)])
+        return off
 
     def coupling(self, v: dict[str, float]) -> np.ndarray | None:
         """The rotor couplings R_j [kg m^2] (n,) at v (``effects.rotor_inertia``); None: none."""

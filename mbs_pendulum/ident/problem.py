@@ -64,6 +64,8 @@ class RunData:
     #: run (``analytic.joint_torque``; a segment keeps its run's record); None: no torque drive
     tau_t: np.ndarray | None = None
     tau: np.ndarray | None = None
+    #: the record the run was cut from (``data.Run.record``): its sensors' zero (``effects.record_zero``)
+    record: str = ""
 
     def __post_init__(self) -> None:
         self.parent = self.parent or self.name
@@ -130,7 +132,8 @@ def prepare_runs(data: ExperimentSet, sample_rate_hz: float | None = 100.0,
                                initial_state_from_data(piece), run.kind, run.frequency_hz,
                                None if u_rec is None else run.t.copy(), None if u_rec is None else u_rec.copy(),
                                switch_s, levels, group, run.name,
-                               None if run.tau is None else run.t.copy(), None if run.tau is None else run.tau.copy()))
+                               None if run.tau is None else run.t.copy(), None if run.tau is None else run.tau.copy(),
+                               run.record))
     return out
 
 
@@ -156,7 +159,7 @@ def segment_run(run: Run, horizon_s: float, min_samples: int = 8) -> list[Run]:
         out.append(Run(f"{run.name}@{t[a] - t[0]:.2f}s", t[a:b], run.psi[a:b],
                        None if run.omega is None else run.omega[a:b], None if run.u is None else run.u[a:b],
                        run.kind, run.frequency_hz, run.file, None if run.tau is None else run.tau[a:b],
-                       run.tau_joints, None if run.tau_cmd is None else run.tau_cmd[a:b]))
+                       run.tau_joints, None if run.tau_cmd is None else run.tau_cmd[a:b], run.record))
     return out or [run]
 
 
@@ -317,7 +320,7 @@ class IdentificationProblem:
         """Model angles (with sensor offsets) at run k's samples; NaN where the run failed."""
         model, x0, _, _ = self.run_model(k, values, x0)
         self.evaluations += self.runs[k].duration_s / self.total_duration_s
-        return self._integrate_run(k, model, x0) + self.structure.sensor_offset(values)
+        return self._integrate_run(k, model, x0) + self.structure.sensor_offset(values, self.runs[k].record)
 
     def _integrate_run(self, k: int, model, x0: np.ndarray) -> np.ndarray:
         """Angles [rad] of ``model`` from x0 at run k's samples (no offsets); NaN after a failure.
@@ -373,10 +376,10 @@ class IdentificationProblem:
             # the models in this thread (run_model keeps a cache), the integrations in threads
             models = [self.run_model(k, values, x0s[k])[:2] for k in range(len(self.runs))]
             sims = thread_map(lambda k: self._integrate_run(k, *models[k]), range(len(self.runs)))
-            offset = self.structure.sensor_offset(values)
             for run in self.runs:  # counted per run, as simulate_run counts
                 self.evaluations += run.duration_s / self.total_duration_s
-            r = np.concatenate([self._run_error(k, sim + offset) for k, sim in enumerate(sims)])
+            r = np.concatenate([self._run_error(k, sim + self.structure.sensor_offset(values, self.runs[k].record))
+                                for k, sim in enumerate(sims)])
         self._cache.clear()
         self._cache[key] = r
         return r

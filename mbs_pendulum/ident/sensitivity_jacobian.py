@@ -69,7 +69,7 @@ def _assembly_derivatives(problem: IdentificationProblem, values: dict[str, floa
     dsine = [np.zeros((3, m_p)) for _ in runs]
     dtau: list[np.ndarray | None] = [None] * len(runs)
     dinput: list[np.ndarray | None] = [None] * len(runs)
-    ddelta = np.zeros((problem.n, m_p))
+    ddelta = [np.zeros((problem.n, m_p)) for _ in runs]  # per run: its record's zero counts
     sw = _switch_slots(problem.n)
     forcing_parameters = structure.forcing_parameters()
     for i, par in enumerate(structure.free):
@@ -87,7 +87,8 @@ def _assembly_derivatives(problem: IdentificationProblem, values: dict[str, floa
             switches = np.zeros(pp.size)
         dp[:, i] = (pp - pm) / (2 * h)
         switches[sw] = np.maximum(switches[sw], np.maximum(pp[sw], pm[sw]))
-        ddelta[:, i] = (structure.sensor_offset(vp) - structure.sensor_offset(vm)) / (2 * h)
+        for k, run in enumerate(runs):
+            ddelta[k][:, i] = (structure.sensor_offset(vp, run.record) - structure.sensor_offset(vm, run.record)) / (2 * h)
         if par.name not in forcing_parameters:
             continue
         for k, run in enumerate(runs):
@@ -154,6 +155,15 @@ def sensitivity_jacobian(problem: IdentificationProblem, z: np.ndarray, sparse: 
     ns = 2 * problem.n
     n_block = ns + problem.n_shift if problem.estimate_initial_conditions else 0
     scale = problem.ic_scale()
+    # the parameters that move the motion; a measurement-only one (a sensor or record offset)
+    # has a zero sensitivity column: it is not integrated
+    dyn = np.any(dp != 0.0, axis=0)
+    for k in range(len(problem.runs)):
+        dyn |= np.any(dsine[k] != 0.0, axis=0)
+        for d in (dtau[k], dinput[k]):
+            if d is not None:
+                dyn |= np.any(d.reshape(-1, m_p) != 0.0, axis=0)
+    m_d = int(dyn.sum())
     jobs = []  # the models here (run_model keeps a cache), the integrations in threads
     for k, run in enumerate(problem.runs):
         model, x0, switch_s, group = problem.run_model(k, values, x0s[k])
@@ -161,16 +171,17 @@ def sensitivity_jacobian(problem: IdentificationProblem, z: np.ndarray, sparse: 
         if np.any(dsine[k]):
             dp_k = dp.copy()
             dp_k[i_sine:i_sine + 3] = dsine[k]
-        S0 = np.zeros((ns, m_p + n_block))
+        S0 = np.zeros((ns, m_d + n_block))
         for j in range(ns if n_block else 0):
-            S0[j, m_p + j] = scale[j]
+            S0[j, m_d + j] = scale[j]
         cuts, _ = model.forcing.segments(float(run.t[0]), float(run.t[-1]))
-        cut_col, cut_dt = _switch_columns(problem, cuts, switch_s, group, m_p)
+        cut_col, cut_dt = _switch_columns(problem, cuts, switch_s, group, m_d)
         steps = int(problem.max_steps_per_s * max(run.duration_s, 1.0))
         problem.evaluations += run.duration_s / problem.total_duration_s
         p_on = model.packed(0.0).copy()  # an effect whose coefficient is 0 evaluated, adding 0
         p_on[sw] = np.maximum(p_on[sw], switches[sw])
-        jobs.append((model, x0, S0, run.t, dp_k, dtau[k], cut_col, cut_dt, steps, p_on, dinput[k]))
+        jobs.append((model, x0, S0, run.t, dp_k[:, dyn], None if dtau[k] is None else dtau[k][:, dyn], cut_col,
+                     cut_dt, steps, p_on, None if dinput[k] is None else dinput[k][:, :, dyn]))
 
     def angles(job) -> np.ndarray:
         model, x0, S0, t, dp_k, dtau_k, cut_col, cut_dt, steps, p_on, dinput_k = job
@@ -186,8 +197,10 @@ def sensitivity_jacobian(problem: IdentificationProblem, z: np.ndarray, sparse: 
     row = 0
     for k, (run, Sp) in enumerate(zip(problem.runs, thread_map(angles, jobs))):
         rows = run.n_samples * problem.n
-        dense[row:row + rows] = (Sp[:, :, :m_p] + ddelta[None, :, :]).reshape(rows, m_p)
+        Sm = np.zeros((run.n_samples, problem.n, m_p))
+        Sm[:, :, dyn] = Sp[:, :, :m_d]
+        dense[row:row + rows] = (Sm + ddelta[k][None, :, :]).reshape(rows, m_p)
         if n_block:
-            blocks.append((row, row + rows, m_p + k * problem.n_ic, Sp[:, :, m_p:].reshape(rows, n_block)))
+            blocks.append((row, row + rows, m_p + k * problem.n_ic, Sp[:, :, m_d:].reshape(rows, n_block)))
         row += rows
     return assemble(m, z.size, dense, blocks, sparse)

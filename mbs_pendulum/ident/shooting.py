@@ -130,7 +130,7 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
     ``window_key``}``.
     """
     threshold = factor * float(np.sqrt(max(level_rad2, 1e-30)))
-    offset = structure.sensor_offset(values)
+    offsets = [structure.sensor_offset(values, r.record) for r in runs]
     longest = max(r.duration_s for r in runs)
     parts = structure.chain_parts(values)
     models = [structure.model_for(values, r, parts) for r in runs]
@@ -156,12 +156,12 @@ def predictability_horizon(structure: ModelStructure, values: dict[str, float], 
             prior = earlier.get(window_key(runs[k].name, t))
             fit = fit_state_growing_rms if not tried and prior is None else fit_initial_state_rms
             guess = guesses[(k, a)] if prior is None else prior
-            x0, rms = fit(models[k], t, psi, guess, offset, h_eff, jacobian=jacobian)
+            x0, rms = fit(models[k], t, psi, guess, offsets[k], h_eff, jacobian=jacobian)
             if rms is not None:  # the fit's last residual: the window's error at x0
                 return x0, rms
             try:
                 sim = integrate(models[k], x0, t, rtol=1e-9, atol=1e-11, max_steps=2_000_000).psi
-                return x0, float(np.sqrt(np.mean((sim + offset - psi) ** 2)))
+                return x0, float(np.sqrt(np.mean((sim + offsets[k] - psi) ** 2)))
             except IntegrationError:
                 return x0, float("inf")
 
@@ -250,7 +250,6 @@ def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs
     drive shifts it cuts the segments with, so the window and the segment share their drive);
     a segment that one of them covers exactly (the same run, first and last sample: a whole
     run) takes it as it is."""
-    offset = structure.sensor_offset(values)
     n = structure.n
     fitted = fitted or {}
 
@@ -261,7 +260,8 @@ def fit_segment_states(structure: ModelStructure, values: dict[str, float], runs
         if known is not None:
             return known
         model = structure.model_for(values, run, parts)
-        return fit_state_growing(model, run.t, run.psi, run.x0, offset, run.duration_s, jacobian)
+        return fit_state_growing(model, run.t, run.psi, run.x0, structure.sensor_offset(values, run.record),
+                                 run.duration_s, jacobian)
 
     for run, x in zip(runs, thread_map(segment_fit, runs)):
         run.x0 = np.concatenate([x, run.x0[2 * n:]])

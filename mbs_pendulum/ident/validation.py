@@ -84,9 +84,9 @@ def heldout_rms(structure: ModelStructure, values: dict[str, float], runs: list[
                 ic_window_s: float = DEFAULT_IC_WINDOW_S) -> float:
     """RMS angle error [rad] of the model's predictions on held-out windows (``runs``, e.g.
     ``prepare_runs(held, rate, horizon_s=S + H)``), the first ic_window_s of each not scored."""
-    offset = structure.sensor_offset(values)
     sq, count = 0.0, 0
     for run in runs:
+        offset = structure.sensor_offset(values, run.record)
         model = structure.model_for(values, run)
         x0 = fit_initial_state(model, run.t, run.psi, run.x0, offset, ic_window_s)
         k = window_samples(run.t, ic_window_s, structure.n)

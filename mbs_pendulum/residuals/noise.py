@@ -41,7 +41,7 @@ def _clipped_mean_square(d: Array, n_sigma: float = 6.0, passes: int = 3) -> Arr
     return np.sum(np.where(keep, d2, 0.0), axis=0) / np.maximum(keep.sum(axis=0), 1)
 
 
-def _divided_differences(t: Array, y: Array, k: int) -> Array:
+def divided_differences(t: Array, y: Array, k: int) -> Array:
     """The k-th divided differences of y (N, c) at the times t (N,), each window's weights
     scaled to unit norm: white noise of variance sigma^2 gives values of variance sigma^2,
     a polynomial of degree < k gives 0 (the irregular-time form of ``noise_floor``'s
@@ -64,7 +64,7 @@ def noise_floor_report(psi: np.ndarray, dt: float, k_max: int = 8, tol: float = 
     (q^2/12 or None), ``psd_rad2_per_hz`` (one-sided white-noise density 2 sigma^2 dt),
     ``noise_floor`` (mean over channels) and ``dt_s``. ``t`` [s]: the sample times where
     they are irregular (late or dropped samples; steps differing by more than 1 %): divided
-    differences at those times then replace the differences (``_divided_differences``).
+    differences at those times then replace the differences (``divided_differences``).
     """
     y = _as_2d(psi, "psi")
     if not dt > 0:
@@ -78,7 +78,7 @@ def noise_floor_report(psi: np.ndarray, dt: float, k_max: int = 8, tol: float = 
     d = y
     for k in range(1, k_max + 1):
         if irregular:
-            s[:, k - 1] = _clipped_mean_square(_divided_differences(np.asarray(t, float), y, k))
+            s[:, k - 1] = _clipped_mean_square(divided_differences(np.asarray(t, float), y, k))
             continue
         d = np.diff(d, axis=0)
         s[:, k - 1] = _clipped_mean_square(d) / math.comb(2 * k, k)

@@ -71,7 +71,8 @@ def weak_residual(model: "ChainModel", t: np.ndarray, psi: np.ndarray, torque_nm
     """Window residuals r_w [N m s] (W, n) of the model on the measured angles psi [rad]
     (module docstring), windows of ``window_s`` [s], derivatives by a Savitzky-Golay filter
     of ``smooth_s`` [s] and ``polyorder``. torque_nm: the drive on link 1 per sample (None:
-    unforced; lagged by the model's motor lag if it has one).
+    unforced; lagged by the model's motor lag if it has one), or (samples, n) the generalized
+    forces D^T tau of measured joint torques on every link (as the model applies them).
 
     Returns ``residual``, ``windows`` (sample index pairs), ``psi``, ``psi_dot``, ``t`` (the
     smoothed samples) and ``drive_nm``.
@@ -85,8 +86,12 @@ def weak_residual(model: "ChainModel", t: np.ndarray, psi: np.ndarray, torque_nm
     ps = savgol_filter(P, w, polyorder, deriv=0, axis=0)
     pd = savgol_filter(P, w, polyorder, deriv=1, delta=dt, axis=0)
     n_s, n = P.shape
+    forces = None
     drive = np.zeros(n_s)
-    if torque_nm is not None:
+    if torque_nm is not None and np.ndim(torque_nm) == 2:  # measured joint torques: D^T tau on every link
+        forces = np.asarray(torque_nm, dtype=float)
+        drive = forces[:, 0]
+    elif torque_nm is not None:
         drive = np.asarray(torque_nm, dtype=float).reshape(-1)
         lag = float(getattr(model.effects, "motor_lag_s", 0.0) or 0.0)
         if lag > 0:
@@ -96,14 +101,21 @@ def weak_residual(model: "ChainModel", t: np.ndarray, psi: np.ndarray, torque_nm
     starts = np.arange(h, n_s - h - m, m)
     windows = np.column_stack([starts, starts + m])
     span = float(np.ptp(drive))
-    if span > 0:
+    if span > 0 and forces is None:
         jump = np.abs(np.diff(drive)) > 0.1 * span
         cum = np.concatenate([[0], np.cumsum(jump)])
         windows = windows[cum[windows[:, 1]] == cum[windows[:, 0]]]
     # chain_lhs at psi_ddot = 0 is S psi_dot^2 + D^T M_R + G (+ effects); gyroscopic adds C - S psi_dot^2
     integrand = chain_lhs(model, ps, pd, np.zeros_like(ps), tt) + gyroscopic(model.lumped.K, ps, pd)
-    integrand[:, 0] -= drive
+    if forces is not None:
+        integrand -= forces
+    else:
+        integrand[:, 0] -= drive
     p = momentum(model.lumped.K, ps, pd)
+    R = getattr(model, "coupling_kgm2", None)
+    if R is not None:  # the rotor couplings' constant part of M psi_dot
+        p[:, :-1] += R[1:] * pd[:, 1:]
+        p[:, 1:] += R[1:] * pd[:, :-1]
     r = p[windows[:, 1]] - p[windows[:, 0]] + window_integrals(integrand, tt, windows)
     return {"residual": r, "windows": windows, "psi": ps, "psi_dot": pd, "t": tt, "drive_nm": drive}
 

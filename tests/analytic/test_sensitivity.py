@@ -43,7 +43,13 @@ def _directions(model: ChainModel) -> np.ndarray:
     oK, oMg = 1, 1 + n * n
     oT, oE, oC = oMg + n, oMg + 2 * n, oMg + 3 * n
     cols = []
-    for e in (oK, oK + 1, oK + 2, oK + n + 2, oMg + 1, oT, oE + 2, oC + 1):
+    from analytic._effect_terms import FLAG_EFFECTS, INDEX_FIELDS
+
+    o = base_size(n) + 1 + len(FLAG_EFFECTS)  # the nonzero per-index fields of the effects that are on
+    on = {name for k, name in enumerate(FLAG_EFFECTS) if p[base_size(n) + 1 + k] != 0.0}
+    effect_entries = [o + k * n + j for k, f in enumerate(INDEX_FIELDS) if f[3] in on for j in range(n)
+                      if p[o + k * n + j] != 0.0]
+    for e in (oK, oK + 1, oK + 2, oK + n + 2, oMg + 1, oT, oE + 2, oC + 1, *effect_entries):
         v = np.zeros(p.size)
         v[e] = p[e]
         cols.append(v)
@@ -69,8 +75,8 @@ def _richardson(run, h: float = 1e-3) -> np.ndarray:
                          ids=["base", "stribeck", "stiffness"])
 def test_sensitivities_match_central_differences(effects: dict | None) -> None:
     """Parameter and initial-state columns against extrapolated central differences of the
-    integrator at 1e-13 (``_richardson``), for the base model and with effects on (then
-    d f / d p is differenced along each column inside the compiled field)."""
+    integrator at 1e-13 (``_richardson``), for the base model and with effects on (their own
+    coefficients' columns too: d f / d p of an effect is generated from its ``torque``)."""
     base = c1_model(0.6)
     model = ChainModel(base.lumped, base.resistance, base.forcing, Effects(3, **effects) if effects else None)
     V = _directions(model)

@@ -37,9 +37,14 @@ def truth_document(effects: dict | None) -> dict:
     return doc
 
 
-def rig(tmp: Path, effects: dict | None = None, seed: int = 0) -> Path:
-    design = TorqueRigDesign(runs=3, record_s=4.0, sample_rate_hz=250.0, seed=seed)
-    return write_torque_rig(build_config(truth_document(effects)), tmp, design)
+def rig(tmp: Path, effects: dict | None = None, seed: int = 0, zero_spread_rad: float = 0.0,
+        zeros: dict | None = None) -> Path:
+    """The rig's folder; ``zeros`` receives each run's zero offsets [rad] by name."""
+    design = TorqueRigDesign(runs=3, record_s=4.0, sample_rate_hz=250.0, seed=seed, zero_spread_rad=zero_spread_rad)
+    out = write_torque_rig(build_config(truth_document(effects)), tmp, design)
+    if zeros is not None:
+        zeros.update(design.zeros)
+    return out
 
 
 def start_config():
@@ -87,6 +92,25 @@ def test_a_motor_rig_effect_is_named(case: str, tmp_path: Path) -> None:
         assert abs(v["T_lag"] - 0.03) < 0.003, v["T_lag"]
     if case == "rotor_inertia":  # R_2 = J r (1 - r) = 7e-5 (-6) (7)
         assert abs(v["Rc2"] - (-2.94e-3)) < 3e-4, v["Rc2"]
+
+
+def test_each_record_zero_is_named_and_predicts_its_record(tmp_path: Path) -> None:
+    """Every run zeroed off its rest position (0.03 rad spread): record_zero is named, its
+    offsets found, and predict applies them to a later part of the same record only."""
+    zeros: dict = {}
+    folder = rig(tmp_path / "data", zero_spread_rad=0.03, seed=3, zeros=zeros)
+    res = run(folder)
+    assert res.verdict == "effect_found"
+    assert {"name": "record_zero"} in [t.to_json() for t in res.accepted]
+    assert res.final.fcr <= FLOOR_FACTOR * res.floor_with_unknowns
+    from mbs_pendulum.ident.model_yaml import model_document
+
+    cfg = build_config(model_document(res.final.structure, res.final.values, start_config(), "final"))
+    data = read_experiments(folder)
+    assert set(cfg.record_offsets) == {r.record for r in data.runs}
+    for r in data.runs:  # each record's zero found (to a few mrad)
+        np.testing.assert_allclose(cfg.measurement_offset(r.record), zeros[r.name], atol=3e-3)
+    assert not np.any(cfg.measurement_offset("a record the model has not seen.csv"))
 
 
 @pytest.mark.parametrize("seed", [0, 1])
