@@ -8,6 +8,7 @@ import numpy as np
 FLAG_EFFECTS = (
     'stribeck',
     'load_dependent_friction',
+    'presliding_friction',
     'joint_stiffness',
     'asymmetric_friction',
     'air_drag',
@@ -34,6 +35,8 @@ INDEX_FIELDS = (
     ('load_friction_m', 0.0, True, 'load_dependent_friction'),
     ('tail_mass_kg', 0.0, False, 'load_dependent_friction'),
     ('length_m', 0.0, False, 'load_dependent_friction'),
+    ('presliding_torque_nm', 0.0, True, 'presliding_friction'),
+    ('presliding_deflection_rad', 0.01, False, 'presliding_friction'),
     ('joint_stiffness_nm_per_rad', 0.0, True, 'joint_stiffness'),
     ('joint_rest_angle_rad', 0.0, False, 'joint_stiffness'),
     ('asymmetric_friction_nm', 0.0, True, 'asymmetric_friction'),
@@ -64,6 +67,9 @@ CONTEXT_FIELDS = {
 }
 #: the field whose positive value makes the drive torque a lag state (None: none)
 DRIVE_LAG_FIELD = 'motor_lag_s'
+#: the effect whose term has a state per joint (z_j behind psi, psi_dot[, tau_m]), and its fields
+JOINT_STATE_EFFECT = 'presliding_friction'
+JOINT_STATE_FIELDS = ('presliding_torque_nm', 'presliding_deflection_rad')
 
 
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
@@ -73,28 +79,30 @@ def effect_forces(t, x, out, p, work, n, oX):
     wr = 3 * n * n
     oE = 1 + n * n + 2 * n
     oF = oE + 2 * n
-    o0 = oX + 21 + 0 * n
-    o1 = oX + 21 + 1 * n
-    o5 = oX + 21 + 5 * n
-    o6 = oX + 21 + 6 * n
-    o7 = oX + 21 + 7 * n
-    o8 = oX + 21 + 8 * n
-    o9 = oX + 21 + 9 * n
-    o10 = oX + 21 + 10 * n
-    o11 = oX + 21 + 11 * n
-    o12 = oX + 21 + 12 * n
-    o13 = oX + 21 + 13 * n
-    o14 = oX + 21 + 14 * n
-    o15 = oX + 21 + 15 * n
-    o16 = oX + 21 + 16 * n
-    o17 = oX + 21 + 17 * n
-    o18 = oX + 21 + 18 * n
-    o19 = oX + 21 + 19 * n
-    o20 = oX + 21 + 20 * n
-    o21 = oX + 21 + 21 * n
-    o22 = oX + 21 + 22 * n
-    o23 = oX + 21 + 23 * n
-    s0 = oX + 21 + 24 * n + 0
+    o0 = oX + 22 + 0 * n
+    o1 = oX + 22 + 1 * n
+    o5 = oX + 22 + 5 * n
+    o6 = oX + 22 + 6 * n
+    o7 = oX + 22 + 7 * n
+    o8 = oX + 22 + 8 * n
+    o9 = oX + 22 + 9 * n
+    o10 = oX + 22 + 10 * n
+    o11 = oX + 22 + 11 * n
+    o12 = oX + 22 + 12 * n
+    o13 = oX + 22 + 13 * n
+    o14 = oX + 22 + 14 * n
+    o15 = oX + 22 + 15 * n
+    o16 = oX + 22 + 16 * n
+    o17 = oX + 22 + 17 * n
+    o18 = oX + 22 + 18 * n
+    o19 = oX + 22 + 19 * n
+    o20 = oX + 22 + 20 * n
+    o21 = oX + 22 + 21 * n
+    o22 = oX + 22 + 22 * n
+    o23 = oX + 22 + 23 * n
+    o24 = oX + 22 + 24 * n
+    o25 = oX + 22 + 25 * n
+    s0 = oX + 22 + 26 * n + 0
     if p[oX + 1] != 0.0:  # stribeck
         prev_w = 0.0
         prev_q = 0.0
@@ -111,23 +119,7 @@ def effect_forces(t, x, out, p, work, n, oX):
                 work[wr + j] -= v
                 if j > 0:
                     work[wr + j - 1] += v
-    if p[oX + 3] != 0.0:  # joint_stiffness
-        prev_w = 0.0
-        prev_q = 0.0
-        for j in range(n):
-            psi = x[j]
-            psi_dot = x[n + j]
-            w = psi_dot - prev_w
-            phi = psi - prev_q
-            prev_w = psi_dot
-            prev_q = psi
-            eps = p[oE + j]
-            if p[o5 + j] != 0.0:
-                v = (p[o5 + j] * (phi - p[o6 + j]))
-                work[wr + j] -= v
-                if j > 0:
-                    work[wr + j - 1] += v
-    if p[oX + 4] != 0.0:  # asymmetric_friction
+    if p[oX + 4] != 0.0:  # joint_stiffness
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -139,25 +131,11 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o7 + j] != 0.0:
-                v = (p[o7 + j] * abs((0.6366197723675814 * np.arctan((eps * w)))))
+                v = (p[o7 + j] * (phi - p[o8 + j]))
                 work[wr + j] -= v
                 if j > 0:
                     work[wr + j - 1] += v
-    if p[oX + 5] != 0.0:  # air_drag
-        prev_w = 0.0
-        prev_q = 0.0
-        for j in range(n):
-            psi = x[j]
-            psi_dot = x[n + j]
-            w = psi_dot - prev_w
-            phi = psi - prev_q
-            prev_w = psi_dot
-            prev_q = psi
-            eps = p[oE + j]
-            if p[o8 + j] != 0.0:
-                v = (((-p[o8 + j]) * abs(psi_dot)) * psi_dot)
-                work[wr + j] += v
-    if p[oX + 6] != 0.0:  # link_damping
+    if p[oX + 5] != 0.0:  # asymmetric_friction
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -169,9 +147,11 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o9 + j] != 0.0:
-                v = ((-p[o9 + j]) * psi_dot)
-                work[wr + j] += v
-    if p[oX + 7] != 0.0:  # discovered_const
+                v = (p[o9 + j] * abs((0.6366197723675814 * np.arctan((eps * w)))))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 6] != 0.0:  # air_drag
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -183,9 +163,9 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o10 + j] != 0.0:
-                v = (p[o10 + j] * 1.0)
+                v = (((-p[o10 + j]) * abs(psi_dot)) * psi_dot)
                 work[wr + j] += v
-    if p[oX + 8] != 0.0:  # discovered_cos2phi_sgn
+    if p[oX + 7] != 0.0:  # link_damping
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -197,11 +177,9 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o11 + j] != 0.0:
-                v = (p[o11 + j] * (np.cos((2.0 * phi)) * (0.6366197723675814 * np.arctan((eps * w)))))
-                work[wr + j] -= v
-                if j > 0:
-                    work[wr + j - 1] += v
-    if p[oX + 9] != 0.0:  # discovered_cos_phi
+                v = ((-p[o11 + j]) * psi_dot)
+                work[wr + j] += v
+    if p[oX + 8] != 0.0:  # discovered_const
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -213,11 +191,9 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o12 + j] != 0.0:
-                v = (p[o12 + j] * np.cos(phi))
-                work[wr + j] -= v
-                if j > 0:
-                    work[wr + j - 1] += v
-    if p[oX + 10] != 0.0:  # discovered_cos_phi_sgn
+                v = (p[o12 + j] * 1.0)
+                work[wr + j] += v
+    if p[oX + 9] != 0.0:  # discovered_cos2phi_sgn
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -229,11 +205,11 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o13 + j] != 0.0:
-                v = (p[o13 + j] * (np.cos(phi) * (0.6366197723675814 * np.arctan((eps * w)))))
+                v = (p[o13 + j] * (np.cos((2.0 * phi)) * (0.6366197723675814 * np.arctan((eps * w)))))
                 work[wr + j] -= v
                 if j > 0:
                     work[wr + j - 1] += v
-    if p[oX + 11] != 0.0:  # discovered_cos_psi
+    if p[oX + 10] != 0.0:  # discovered_cos_phi
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -245,9 +221,11 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o14 + j] != 0.0:
-                v = (p[o14 + j] * np.cos(psi))
-                work[wr + j] += v
-    if p[oX + 12] != 0.0:  # discovered_drift
+                v = (p[o14 + j] * np.cos(phi))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 11] != 0.0:  # discovered_cos_phi_sgn
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -259,9 +237,11 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o15 + j] != 0.0:
-                v = (p[o15 + j] * (0.01 * t))
-                work[wr + j] += v
-    if p[oX + 13] != 0.0:  # discovered_psi_dot
+                v = (p[o15 + j] * (np.cos(phi) * (0.6366197723675814 * np.arctan((eps * w)))))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 12] != 0.0:  # discovered_cos_psi
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -273,9 +253,9 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o16 + j] != 0.0:
-                v = (p[o16 + j] * psi_dot)
+                v = (p[o16 + j] * np.cos(psi))
                 work[wr + j] += v
-    if p[oX + 14] != 0.0:  # discovered_sin2phi
+    if p[oX + 13] != 0.0:  # discovered_drift
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -287,11 +267,9 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o17 + j] != 0.0:
-                v = (p[o17 + j] * np.sin((2.0 * phi)))
-                work[wr + j] -= v
-                if j > 0:
-                    work[wr + j - 1] += v
-    if p[oX + 15] != 0.0:  # discovered_sin2phi_sgn
+                v = (p[o17 + j] * (0.01 * t))
+                work[wr + j] += v
+    if p[oX + 14] != 0.0:  # discovered_psi_dot
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -303,11 +281,9 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o18 + j] != 0.0:
-                v = (p[o18 + j] * (np.sin((2.0 * phi)) * (0.6366197723675814 * np.arctan((eps * w)))))
-                work[wr + j] -= v
-                if j > 0:
-                    work[wr + j - 1] += v
-    if p[oX + 16] != 0.0:  # discovered_sin2psi
+                v = (p[o18 + j] * psi_dot)
+                work[wr + j] += v
+    if p[oX + 15] != 0.0:  # discovered_sin2phi
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -319,9 +295,11 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o19 + j] != 0.0:
-                v = (p[o19 + j] * np.sin((2.0 * psi)))
-                work[wr + j] += v
-    if p[oX + 17] != 0.0:  # discovered_sin_phi
+                v = (p[o19 + j] * np.sin((2.0 * phi)))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 16] != 0.0:  # discovered_sin2phi_sgn
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -333,11 +311,11 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o20 + j] != 0.0:
-                v = (p[o20 + j] * np.sin(phi))
+                v = (p[o20 + j] * (np.sin((2.0 * phi)) * (0.6366197723675814 * np.arctan((eps * w)))))
                 work[wr + j] -= v
                 if j > 0:
                     work[wr + j - 1] += v
-    if p[oX + 18] != 0.0:  # discovered_sin_phi_sgn
+    if p[oX + 17] != 0.0:  # discovered_sin2psi
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -349,11 +327,9 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o21 + j] != 0.0:
-                v = (p[o21 + j] * (np.sin(phi) * (0.6366197723675814 * np.arctan((eps * w)))))
-                work[wr + j] -= v
-                if j > 0:
-                    work[wr + j - 1] += v
-    if p[oX + 19] != 0.0:  # discovered_w3
+                v = (p[o21 + j] * np.sin((2.0 * psi)))
+                work[wr + j] += v
+    if p[oX + 18] != 0.0:  # discovered_sin_phi
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -365,11 +341,11 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o22 + j] != 0.0:
-                v = (p[o22 + j] * ((w * w) * w))
+                v = (p[o22 + j] * np.sin(phi))
                 work[wr + j] -= v
                 if j > 0:
                     work[wr + j - 1] += v
-    if p[oX + 20] != 0.0:  # discovered_w_abs_w
+    if p[oX + 19] != 0.0:  # discovered_sin_phi_sgn
         prev_w = 0.0
         prev_q = 0.0
         for j in range(n):
@@ -381,10 +357,60 @@ def effect_forces(t, x, out, p, work, n, oX):
             prev_q = psi
             eps = p[oE + j]
             if p[o23 + j] != 0.0:
-                v = (p[o23 + j] * (abs(w) * w))
+                v = (p[o23 + j] * (np.sin(phi) * (0.6366197723675814 * np.arctan((eps * w)))))
                 work[wr + j] -= v
                 if j > 0:
                     work[wr + j - 1] += v
+    if p[oX + 20] != 0.0:  # discovered_w3
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o24 + j] != 0.0:
+                v = (p[o24 + j] * ((w * w) * w))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 21] != 0.0:  # discovered_w_abs_w
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            if p[o25 + j] != 0.0:
+                v = (p[o25 + j] * (abs(w) * w))
+                work[wr + j] -= v
+                if j > 0:
+                    work[wr + j - 1] += v
+    if p[oX + 3] != 0.0:  # presliding_friction: states z_j behind (psi, psi_dot[, tau_m])
+        oz = 2 * n + (1 if p[s0] > 0.0 else 0)
+        prev_w = 0.0
+        prev_q = 0.0
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            w = psi_dot - prev_w
+            phi = psi - prev_q
+            prev_w = psi_dot
+            prev_q = psi
+            eps = p[oE + j]
+            z = x[oz + j]
+            v = ((p[o5 + j] / p[o6 + j]) * z)
+            work[wr + j] -= v
+            if j > 0:
+                work[wr + j - 1] += v
+            out[oz + j] = (w - ((abs(w) * z) / p[o6 + j]))
     if p[s0] > 0.0:
         me = p[oF]
         if p[oF + 1] != 0.0:
@@ -398,26 +424,26 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
     """Add the joint and link terms' derivatives to d r/d psi (Rp), d r/d psi_dot (Rw) and
     d r/d t (rt) (n x n, n x n, n), r the generalized force of analytic.dynamics."""
     oE = 1 + n * n + 2 * n
-    o0 = oX + 21 + 0 * n
-    o1 = oX + 21 + 1 * n
-    o5 = oX + 21 + 5 * n
-    o7 = oX + 21 + 7 * n
-    o8 = oX + 21 + 8 * n
-    o9 = oX + 21 + 9 * n
-    o10 = oX + 21 + 10 * n
-    o11 = oX + 21 + 11 * n
-    o12 = oX + 21 + 12 * n
-    o13 = oX + 21 + 13 * n
-    o14 = oX + 21 + 14 * n
-    o15 = oX + 21 + 15 * n
-    o16 = oX + 21 + 16 * n
-    o17 = oX + 21 + 17 * n
-    o18 = oX + 21 + 18 * n
-    o19 = oX + 21 + 19 * n
-    o20 = oX + 21 + 20 * n
-    o21 = oX + 21 + 21 * n
-    o22 = oX + 21 + 22 * n
-    o23 = oX + 21 + 23 * n
+    o0 = oX + 22 + 0 * n
+    o1 = oX + 22 + 1 * n
+    o7 = oX + 22 + 7 * n
+    o9 = oX + 22 + 9 * n
+    o10 = oX + 22 + 10 * n
+    o11 = oX + 22 + 11 * n
+    o12 = oX + 22 + 12 * n
+    o13 = oX + 22 + 13 * n
+    o14 = oX + 22 + 14 * n
+    o15 = oX + 22 + 15 * n
+    o16 = oX + 22 + 16 * n
+    o17 = oX + 22 + 17 * n
+    o18 = oX + 22 + 18 * n
+    o19 = oX + 22 + 19 * n
+    o20 = oX + 22 + 20 * n
+    o21 = oX + 22 + 21 * n
+    o22 = oX + 22 + 22 * n
+    o23 = oX + 22 + 23 * n
+    o24 = oX + 22 + 24 * n
+    o25 = oX + 22 + 25 * n
     if p[oX + 1] != 0.0:  # stribeck
         for j in range(n):
             psi = x[j]
@@ -436,25 +462,7 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                     Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
                     Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
                     Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 3] != 0.0:  # joint_stiffness
-        for j in range(n):
-            psi = x[j]
-            psi_dot = x[n + j]
-            phi = psi - (x[j - 1] if j > 0 else 0.0)
-            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
-            eps = p[oE + j]
-            if p[o5 + j] != 0.0:
-                dphi = (1.0 * p[o5 + j])
-                dw = 0.0
-                dpsi = 0.0
-                dpd = 0.0
-                dt = 0.0
-                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
-                if j > 0:
-                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
-                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
-                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 4] != 0.0:  # asymmetric_friction
+    if p[oX + 4] != 0.0:  # joint_stiffness
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -462,8 +470,8 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o7 + j] != 0.0:
-                dphi = 0.0
-                dw = ((np.sign((np.arctan((w * eps)) * 0.6366197723675814)) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o7 + j])
+                dphi = (1.0 * p[o7 + j])
+                dw = 0.0
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
@@ -472,23 +480,7 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                     Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
                     Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
                     Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 5] != 0.0:  # air_drag
-        for j in range(n):
-            psi = x[j]
-            psi_dot = x[n + j]
-            phi = psi - (x[j - 1] if j > 0 else 0.0)
-            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
-            eps = p[oE + j]
-            if p[o8 + j] != 0.0:
-                dphi = 0.0
-                dw = 0.0
-                dpsi = 0.0
-                dpd = ((((np.sign(psi_dot) * 1.0) * (-p[o8 + j])) * psi_dot) + ((abs(psi_dot) * (-p[o8 + j])) * 1.0))
-                dt = 0.0
-                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
-                if j > 0:
-                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
-    if p[oX + 6] != 0.0:  # link_damping
+    if p[oX + 5] != 0.0:  # asymmetric_friction
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -497,14 +489,16 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             eps = p[oE + j]
             if p[o9 + j] != 0.0:
                 dphi = 0.0
-                dw = 0.0
+                dw = ((np.sign((np.arctan((w * eps)) * 0.6366197723675814)) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o9 + j])
                 dpsi = 0.0
-                dpd = (1.0 * (-p[o9 + j]))
+                dpd = 0.0
                 dt = 0.0
-                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
-    if p[oX + 7] != 0.0:  # discovered_const
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
+    if p[oX + 6] != 0.0:  # air_drag
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -515,12 +509,12 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                 dphi = 0.0
                 dw = 0.0
                 dpsi = 0.0
-                dpd = 0.0
+                dpd = ((((np.sign(psi_dot) * 1.0) * (-p[o10 + j])) * psi_dot) + ((abs(psi_dot) * (-p[o10 + j])) * 1.0))
                 dt = 0.0
                 Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
                     Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
-    if p[oX + 8] != 0.0:  # discovered_cos2phi_sgn
+    if p[oX + 7] != 0.0:  # link_damping
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -528,17 +522,15 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o11 + j] != 0.0:
-                dphi = ((((-np.sin((phi * 2.0))) * 2.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o11 + j])
-                dw = ((np.cos((phi * 2.0)) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o11 + j])
+                dphi = 0.0
+                dw = 0.0
                 dpsi = 0.0
-                dpd = 0.0
+                dpd = (1.0 * (-p[o11 + j]))
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
-                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
-                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 9] != 0.0:  # discovered_cos_phi
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
+    if p[oX + 8] != 0.0:  # discovered_const
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -546,17 +538,15 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o12 + j] != 0.0:
-                dphi = (((-np.sin(phi)) * 1.0) * p[o12 + j])
+                dphi = 0.0
                 dw = 0.0
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
-                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
-                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 10] != 0.0:  # discovered_cos_phi_sgn
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
+    if p[oX + 9] != 0.0:  # discovered_cos2phi_sgn
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -564,8 +554,8 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o13 + j] != 0.0:
-                dphi = ((((-np.sin(phi)) * 1.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o13 + j])
-                dw = ((np.cos(phi) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o13 + j])
+                dphi = ((((-np.sin((phi * 2.0))) * 2.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o13 + j])
+                dw = ((np.cos((phi * 2.0)) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o13 + j])
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
@@ -574,7 +564,7 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                     Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
                     Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
                     Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 11] != 0.0:  # discovered_cos_psi
+    if p[oX + 10] != 0.0:  # discovered_cos_phi
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -582,15 +572,17 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o14 + j] != 0.0:
-                dphi = 0.0
+                dphi = (((-np.sin(phi)) * 1.0) * p[o14 + j])
                 dw = 0.0
-                dpsi = (((-np.sin(psi)) * 1.0) * p[o14 + j])
+                dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
-    if p[oX + 12] != 0.0:  # discovered_drift
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
+    if p[oX + 11] != 0.0:  # discovered_cos_phi_sgn
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -598,15 +590,17 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o15 + j] != 0.0:
-                dphi = 0.0
-                dw = 0.0
+                dphi = ((((-np.sin(phi)) * 1.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o15 + j])
+                dw = ((np.cos(phi) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o15 + j])
                 dpsi = 0.0
                 dpd = 0.0
-                dt = (0.01 * p[o15 + j])
-                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
-    if p[oX + 13] != 0.0:  # discovered_psi_dot
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
+    if p[oX + 12] != 0.0:  # discovered_cos_psi
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -616,13 +610,13 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             if p[o16 + j] != 0.0:
                 dphi = 0.0
                 dw = 0.0
-                dpsi = 0.0
-                dpd = (1.0 * p[o16 + j])
+                dpsi = (((-np.sin(psi)) * 1.0) * p[o16 + j])
+                dpd = 0.0
                 dt = 0.0
                 Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
                     Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
-    if p[oX + 14] != 0.0:  # discovered_sin2phi
+    if p[oX + 13] != 0.0:  # discovered_drift
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -630,17 +624,15 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o17 + j] != 0.0:
-                dphi = ((np.cos((phi * 2.0)) * 2.0) * p[o17 + j])
+                dphi = 0.0
                 dw = 0.0
                 dpsi = 0.0
                 dpd = 0.0
-                dt = 0.0
-                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
+                dt = (0.01 * p[o17 + j])
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
-                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
-                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 15] != 0.0:  # discovered_sin2phi_sgn
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
+    if p[oX + 14] != 0.0:  # discovered_psi_dot
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -648,17 +640,15 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o18 + j] != 0.0:
-                dphi = (((np.cos((phi * 2.0)) * 2.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o18 + j])
-                dw = ((np.sin((phi * 2.0)) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o18 + j])
+                dphi = 0.0
+                dw = 0.0
                 dpsi = 0.0
-                dpd = 0.0
+                dpd = (1.0 * p[o18 + j])
                 dt = 0.0
-                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
                 if j > 0:
-                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
-                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
-                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 16] != 0.0:  # discovered_sin2psi
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
+    if p[oX + 15] != 0.0:  # discovered_sin2phi
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -666,15 +656,17 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o19 + j] != 0.0:
-                dphi = 0.0
+                dphi = ((np.cos((phi * 2.0)) * 2.0) * p[o19 + j])
                 dw = 0.0
-                dpsi = ((np.cos((psi * 2.0)) * 2.0) * p[o19 + j])
+                dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
-                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
                 if j > 0:
-                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
-    if p[oX + 17] != 0.0:  # discovered_sin_phi
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
+    if p[oX + 16] != 0.0:  # discovered_sin2phi_sgn
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -682,7 +674,41 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o20 + j] != 0.0:
-                dphi = ((np.cos(phi) * 1.0) * p[o20 + j])
+                dphi = (((np.cos((phi * 2.0)) * 2.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o20 + j])
+                dw = ((np.sin((phi * 2.0)) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o20 + j])
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
+    if p[oX + 17] != 0.0:  # discovered_sin2psi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o21 + j] != 0.0:
+                dphi = 0.0
+                dw = 0.0
+                dpsi = ((np.cos((psi * 2.0)) * 2.0) * p[o21 + j])
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] += dphi + dpsi; Rw[j, j] += dw + dpd; rt[j] += dt
+                if j > 0:
+                    Rp[j, j - 1] -= dphi; Rw[j, j - 1] -= dw
+    if p[oX + 18] != 0.0:  # discovered_sin_phi
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o22 + j] != 0.0:
+                dphi = ((np.cos(phi) * 1.0) * p[o22 + j])
                 dw = 0.0
                 dpsi = 0.0
                 dpd = 0.0
@@ -692,43 +718,7 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
                     Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
                     Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
                     Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 18] != 0.0:  # discovered_sin_phi_sgn
-        for j in range(n):
-            psi = x[j]
-            psi_dot = x[n + j]
-            phi = psi - (x[j - 1] if j > 0 else 0.0)
-            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
-            eps = p[oE + j]
-            if p[o21 + j] != 0.0:
-                dphi = (((np.cos(phi) * 1.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o21 + j])
-                dw = ((np.sin(phi) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o21 + j])
-                dpsi = 0.0
-                dpd = 0.0
-                dt = 0.0
-                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
-                if j > 0:
-                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
-                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
-                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 19] != 0.0:  # discovered_w3
-        for j in range(n):
-            psi = x[j]
-            psi_dot = x[n + j]
-            phi = psi - (x[j - 1] if j > 0 else 0.0)
-            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
-            eps = p[oE + j]
-            if p[o22 + j] != 0.0:
-                dphi = 0.0
-                dw = (((((1.0 * w) + (w * 1.0)) * w) + ((w * w) * 1.0)) * p[o22 + j])
-                dpsi = 0.0
-                dpd = 0.0
-                dt = 0.0
-                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
-                if j > 0:
-                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
-                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
-                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
-    if p[oX + 20] != 0.0:  # discovered_w_abs_w
+    if p[oX + 19] != 0.0:  # discovered_sin_phi_sgn
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -736,8 +726,44 @@ def effect_jacobian(t, x, p, Rp, Rw, rt, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             if p[o23 + j] != 0.0:
+                dphi = (((np.cos(phi) * 1.0) * (np.arctan((w * eps)) * 0.6366197723675814)) * p[o23 + j])
+                dw = ((np.sin(phi) * (((1.0 / (1.0 + ((w * eps) * (w * eps)))) * (1.0 * eps)) * 0.6366197723675814)) * p[o23 + j])
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
+    if p[oX + 20] != 0.0:  # discovered_w3
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o24 + j] != 0.0:
                 dphi = 0.0
-                dw = ((((np.sign(w) * 1.0) * w) + (abs(w) * 1.0)) * p[o23 + j])
+                dw = (((((1.0 * w) + (w * 1.0)) * w) + ((w * w) * 1.0)) * p[o24 + j])
+                dpsi = 0.0
+                dpd = 0.0
+                dt = 0.0
+                Rp[j, j] -= dphi + dpsi; Rw[j, j] -= dw + dpd; rt[j] -= dt
+                if j > 0:
+                    Rp[j, j - 1] += dphi; Rw[j, j - 1] += dw
+                    Rp[j - 1, j] += dphi + dpsi; Rw[j - 1, j] += dw + dpd; rt[j - 1] += dt
+                    Rp[j - 1, j - 1] -= dphi; Rw[j - 1, j - 1] -= dw
+    if p[oX + 21] != 0.0:  # discovered_w_abs_w
+        for j in range(n):
+            psi = x[j]
+            psi_dot = x[n + j]
+            phi = psi - (x[j - 1] if j > 0 else 0.0)
+            w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
+            eps = p[oE + j]
+            if p[o25 + j] != 0.0:
+                dphi = 0.0
+                dw = ((((np.sign(w) * 1.0) * w) + (abs(w) * 1.0)) * p[o25 + j])
                 dpsi = 0.0
                 dpd = 0.0
                 dt = 0.0
@@ -754,27 +780,27 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
     coefficients' entries of p, and eps_j) to the columns of Q (n x p.size), r the generalized
     force of analytic.dynamics (no amplitude guard: the derivative at a zero amplitude counts)."""
     oE = 1 + n * n + 2 * n
-    o0 = oX + 21 + 0 * n
-    o1 = oX + 21 + 1 * n
-    o5 = oX + 21 + 5 * n
-    o6 = oX + 21 + 6 * n
-    o7 = oX + 21 + 7 * n
-    o8 = oX + 21 + 8 * n
-    o9 = oX + 21 + 9 * n
-    o10 = oX + 21 + 10 * n
-    o11 = oX + 21 + 11 * n
-    o12 = oX + 21 + 12 * n
-    o13 = oX + 21 + 13 * n
-    o14 = oX + 21 + 14 * n
-    o15 = oX + 21 + 15 * n
-    o16 = oX + 21 + 16 * n
-    o17 = oX + 21 + 17 * n
-    o18 = oX + 21 + 18 * n
-    o19 = oX + 21 + 19 * n
-    o20 = oX + 21 + 20 * n
-    o21 = oX + 21 + 21 * n
-    o22 = oX + 21 + 22 * n
-    o23 = oX + 21 + 23 * n
+    o0 = oX + 22 + 0 * n
+    o1 = oX + 22 + 1 * n
+    o7 = oX + 22 + 7 * n
+    o8 = oX + 22 + 8 * n
+    o9 = oX + 22 + 9 * n
+    o10 = oX + 22 + 10 * n
+    o11 = oX + 22 + 11 * n
+    o12 = oX + 22 + 12 * n
+    o13 = oX + 22 + 13 * n
+    o14 = oX + 22 + 14 * n
+    o15 = oX + 22 + 15 * n
+    o16 = oX + 22 + 16 * n
+    o17 = oX + 22 + 17 * n
+    o18 = oX + 22 + 18 * n
+    o19 = oX + 22 + 19 * n
+    o20 = oX + 22 + 20 * n
+    o21 = oX + 22 + 21 * n
+    o22 = oX + 22 + 22 * n
+    o23 = oX + 22 + 23 * n
+    o24 = oX + 22 + 24 * n
+    o25 = oX + 22 + 25 * n
     if p[oX + 1] != 0.0:  # stribeck
         for j in range(n):
             psi = x[j]
@@ -794,22 +820,22 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             Q[j, oE + j] -= d
             if j > 0:
                 Q[j - 1, oE + j] += d
-    if p[oX + 3] != 0.0:  # joint_stiffness
+    if p[oX + 4] != 0.0:  # joint_stiffness
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
             phi = psi - (x[j - 1] if j > 0 else 0.0)
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
-            d = (1.0 * (phi - p[o6 + j]))
-            Q[j, o5 + j] -= d
+            d = (1.0 * (phi - p[o8 + j]))
+            Q[j, o7 + j] -= d
             if j > 0:
-                Q[j - 1, o5 + j] += d
-            d = (p[o5 + j] * -1.0)
-            Q[j, o6 + j] -= d
+                Q[j - 1, o7 + j] += d
+            d = (p[o7 + j] * -1.0)
+            Q[j, o8 + j] -= d
             if j > 0:
-                Q[j - 1, o6 + j] += d
-    if p[oX + 4] != 0.0:  # asymmetric_friction
+                Q[j - 1, o8 + j] += d
+    if p[oX + 5] != 0.0:  # asymmetric_friction
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -817,14 +843,14 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * abs((np.arctan((eps * w)) * 0.6366197723675814)))
-            Q[j, o7 + j] -= d
+            Q[j, o9 + j] -= d
             if j > 0:
-                Q[j - 1, o7 + j] += d
-            d = (p[o7 + j] * (np.sign((np.arctan((eps * w)) * 0.6366197723675814)) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
+                Q[j - 1, o9 + j] += d
+            d = (p[o9 + j] * (np.sign((np.arctan((eps * w)) * 0.6366197723675814)) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
             Q[j, oE + j] -= d
             if j > 0:
                 Q[j - 1, oE + j] += d
-    if p[oX + 5] != 0.0:  # air_drag
+    if p[oX + 6] != 0.0:  # air_drag
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -832,8 +858,8 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = ((-1.0 * abs(psi_dot)) * psi_dot)
-            Q[j, o8 + j] += d
-    if p[oX + 6] != 0.0:  # link_damping
+            Q[j, o10 + j] += d
+    if p[oX + 7] != 0.0:  # link_damping
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -841,8 +867,8 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (-1.0 * psi_dot)
-            Q[j, o9 + j] += d
-    if p[oX + 7] != 0.0:  # discovered_const
+            Q[j, o11 + j] += d
+    if p[oX + 8] != 0.0:  # discovered_const
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -850,8 +876,8 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = 1.0
-            Q[j, o10 + j] += d
-    if p[oX + 8] != 0.0:  # discovered_cos2phi_sgn
+            Q[j, o12 + j] += d
+    if p[oX + 9] != 0.0:  # discovered_cos2phi_sgn
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -859,14 +885,14 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * (np.cos((2.0 * phi)) * (np.arctan((eps * w)) * 0.6366197723675814)))
-            Q[j, o11 + j] -= d
+            Q[j, o13 + j] -= d
             if j > 0:
-                Q[j - 1, o11 + j] += d
-            d = (p[o11 + j] * (np.cos((2.0 * phi)) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
+                Q[j - 1, o13 + j] += d
+            d = (p[o13 + j] * (np.cos((2.0 * phi)) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
             Q[j, oE + j] -= d
             if j > 0:
                 Q[j - 1, oE + j] += d
-    if p[oX + 9] != 0.0:  # discovered_cos_phi
+    if p[oX + 10] != 0.0:  # discovered_cos_phi
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -874,10 +900,10 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * np.cos(phi))
-            Q[j, o12 + j] -= d
+            Q[j, o14 + j] -= d
             if j > 0:
-                Q[j - 1, o12 + j] += d
-    if p[oX + 10] != 0.0:  # discovered_cos_phi_sgn
+                Q[j - 1, o14 + j] += d
+    if p[oX + 11] != 0.0:  # discovered_cos_phi_sgn
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -885,14 +911,14 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * (np.cos(phi) * (np.arctan((eps * w)) * 0.6366197723675814)))
-            Q[j, o13 + j] -= d
+            Q[j, o15 + j] -= d
             if j > 0:
-                Q[j - 1, o13 + j] += d
-            d = (p[o13 + j] * (np.cos(phi) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
+                Q[j - 1, o15 + j] += d
+            d = (p[o15 + j] * (np.cos(phi) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
             Q[j, oE + j] -= d
             if j > 0:
                 Q[j - 1, oE + j] += d
-    if p[oX + 11] != 0.0:  # discovered_cos_psi
+    if p[oX + 12] != 0.0:  # discovered_cos_psi
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -900,8 +926,8 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * np.cos(psi))
-            Q[j, o14 + j] += d
-    if p[oX + 12] != 0.0:  # discovered_drift
+            Q[j, o16 + j] += d
+    if p[oX + 13] != 0.0:  # discovered_drift
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -909,8 +935,8 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * (0.01 * t))
-            Q[j, o15 + j] += d
-    if p[oX + 13] != 0.0:  # discovered_psi_dot
+            Q[j, o17 + j] += d
+    if p[oX + 14] != 0.0:  # discovered_psi_dot
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -918,8 +944,8 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * psi_dot)
-            Q[j, o16 + j] += d
-    if p[oX + 14] != 0.0:  # discovered_sin2phi
+            Q[j, o18 + j] += d
+    if p[oX + 15] != 0.0:  # discovered_sin2phi
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -927,10 +953,10 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * np.sin((2.0 * phi)))
-            Q[j, o17 + j] -= d
+            Q[j, o19 + j] -= d
             if j > 0:
-                Q[j - 1, o17 + j] += d
-    if p[oX + 15] != 0.0:  # discovered_sin2phi_sgn
+                Q[j - 1, o19 + j] += d
+    if p[oX + 16] != 0.0:  # discovered_sin2phi_sgn
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -938,14 +964,14 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * (np.sin((2.0 * phi)) * (np.arctan((eps * w)) * 0.6366197723675814)))
-            Q[j, o18 + j] -= d
+            Q[j, o20 + j] -= d
             if j > 0:
-                Q[j - 1, o18 + j] += d
-            d = (p[o18 + j] * (np.sin((2.0 * phi)) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
+                Q[j - 1, o20 + j] += d
+            d = (p[o20 + j] * (np.sin((2.0 * phi)) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
             Q[j, oE + j] -= d
             if j > 0:
                 Q[j - 1, oE + j] += d
-    if p[oX + 16] != 0.0:  # discovered_sin2psi
+    if p[oX + 17] != 0.0:  # discovered_sin2psi
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -953,8 +979,8 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * np.sin((2.0 * psi)))
-            Q[j, o19 + j] += d
-    if p[oX + 17] != 0.0:  # discovered_sin_phi
+            Q[j, o21 + j] += d
+    if p[oX + 18] != 0.0:  # discovered_sin_phi
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -962,10 +988,10 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * np.sin(phi))
-            Q[j, o20 + j] -= d
+            Q[j, o22 + j] -= d
             if j > 0:
-                Q[j - 1, o20 + j] += d
-    if p[oX + 18] != 0.0:  # discovered_sin_phi_sgn
+                Q[j - 1, o22 + j] += d
+    if p[oX + 19] != 0.0:  # discovered_sin_phi_sgn
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -973,14 +999,14 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * (np.sin(phi) * (np.arctan((eps * w)) * 0.6366197723675814)))
-            Q[j, o21 + j] -= d
+            Q[j, o23 + j] -= d
             if j > 0:
-                Q[j - 1, o21 + j] += d
-            d = (p[o21 + j] * (np.sin(phi) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
+                Q[j - 1, o23 + j] += d
+            d = (p[o23 + j] * (np.sin(phi) * (((1.0 / (1.0 + ((eps * w) * (eps * w)))) * (1.0 * w)) * 0.6366197723675814)))
             Q[j, oE + j] -= d
             if j > 0:
                 Q[j - 1, oE + j] += d
-    if p[oX + 19] != 0.0:  # discovered_w3
+    if p[oX + 20] != 0.0:  # discovered_w3
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -988,10 +1014,10 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * ((w * w) * w))
-            Q[j, o22 + j] -= d
+            Q[j, o24 + j] -= d
             if j > 0:
-                Q[j - 1, o22 + j] += d
-    if p[oX + 20] != 0.0:  # discovered_w_abs_w
+                Q[j - 1, o24 + j] += d
+    if p[oX + 21] != 0.0:  # discovered_w_abs_w
         for j in range(n):
             psi = x[j]
             psi_dot = x[n + j]
@@ -999,9 +1025,9 @@ def effect_parameter_forces(t, x, p, Q, n, oX):
             w = psi_dot - (x[n + j - 1] if j > 0 else 0.0)
             eps = p[oE + j]
             d = (1.0 * (abs(w) * w))
-            Q[j, o23 + j] -= d
+            Q[j, o25 + j] -= d
             if j > 0:
-                Q[j - 1, o23 + j] += d
+                Q[j - 1, o25 + j] += d
 
 
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True, inline="always")
@@ -1017,10 +1043,10 @@ def bearing_torques(t, x, p, acc, mr, n, oX):
     e''_i + m_j^tail (0, g), a_i = M_i / g)."""
     oMg = 1 + n * n
     oE = oMg + 2 * n
-    o2 = oX + 21 + 2 * n
-    o3 = oX + 21 + 3 * n
-    o4 = oX + 21 + 4 * n
-    og = oX + 21 + 24 * n + 1  # gravity g [m/s^2]
+    o2 = oX + 22 + 2 * n
+    o3 = oX + 22 + 3 * n
+    o4 = oX + 22 + 4 * n
+    og = oX + 22 + 26 * n + 1  # gravity g [m/s^2]
     g = p[og]
     ex = np.empty(n)
     ey = np.empty(n)

@@ -35,8 +35,8 @@ def rhs_into_1(t, x, out, p, work):
         work[3] = r0
         effect_forces(t, x, out, p, work, 1, 15)
         r0 = work[3]
-    if p[62] != 0.0:
-        generalised_forces(x, p, 62, 1, out, 1)
+    if p[65] != 0.0:
+        generalised_forces(x, p, 65, 1, out, 1)
         r0 += out[1]
     d0 = 1.0 / np.sqrt(p[1])
     y0 = (r0) * d0
@@ -80,8 +80,8 @@ def rhs_into_2(t, x, out, p, work):
         effect_forces(t, x, out, p, work, 2, 25)
         r0 = work[12]
         r1 = work[13]
-    if p[96] != 0.0:
-        generalised_forces(x, p, 96, 2, out, 2)
+    if p[101] != 0.0:
+        generalised_forces(x, p, 101, 2, out, 2)
         r0 += out[2]
         r1 += out[3]
     d0 = 1.0 / np.sqrt(p[1])
@@ -149,8 +149,8 @@ def rhs_into_3(t, x, out, p, work):
         r0 = work[27]
         r1 = work[28]
         r2 = work[29]
-    if p[132] != 0.0:
-        generalised_forces(x, p, 132, 3, out, 3)
+    if p[139] != 0.0:
+        generalised_forces(x, p, 139, 3, out, 3)
         r0 += out[3]
         r1 += out[4]
         r2 += out[5]
@@ -246,8 +246,8 @@ def rhs_into_4(t, x, out, p, work):
         r1 = work[49]
         r2 = work[50]
         r3 = work[51]
-    if p[170] != 0.0:
-        generalised_forces(x, p, 170, 4, out, 4)
+    if p[179] != 0.0:
+        generalised_forces(x, p, 179, 4, out, 4)
         r0 += out[4]
         r1 += out[5]
         r2 += out[6]

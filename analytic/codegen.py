@@ -138,6 +138,39 @@ def _jacobian_lines(at: Callable[[str, int | str], str], flags: list[str]) -> li
     return L
 
 
+def _joint_state_lines(at: Callable[[str, int | str], str], flags: list[str], lag: str | None) -> list[str]:
+    """The joint-state term (presliding friction) in ``effect_forces``: its torque M_Rj (with
+    the signs of a joint term) and its states' rates z_j' into out[oz + j], oz = 2n (+1 behind a
+    drive lag state), written whenever the effect is on (no amplitude guard: the state runs)."""
+    from mbs_pendulum.effects.kernel_source import joint_state_sources
+    from mbs_pendulum.effects.terms import Source, State
+
+    S = Source
+    state = State(phi=S("phi"), w=S("w"), psi=S("psi"), psi_dot=S("psi_dot"), eps=S("eps"), t=S("t"), z=S("z"))
+    found = joint_state_sources(_registry(), state, lambda name: at(name, "j"))
+    if found is None:
+        return []
+    name, torque, rate = found
+    oz = "2 * n" if lag is None else f"2 * n + (1 if {lag} > 0.0 else 0)"
+    return [f"    if p[oX + {1 + flags.index(name)}] != 0.0:  # {name}: states z_j behind (psi, psi_dot[, tau_m])",
+            f"        oz = {oz}", "        prev_w = 0.0", "        prev_q = 0.0", "        for j in range(n):",
+            "            psi = x[j]", "            psi_dot = x[n + j]", "            w = psi_dot - prev_w",
+            "            phi = psi - prev_q", "            prev_w = psi_dot", "            prev_q = psi",
+            "            eps = p[oE + j]", "            z = x[oz + j]", f"            v = {torque}",
+            "            work[wr + j] -= v", "            if j > 0:", "                work[wr + j - 1] += v",
+            f"            out[oz + j] = {rate}"]
+
+
+def _joint_state_field() -> tuple[str | None, tuple[str, ...]]:
+    """(the joint-state effect's name, its kernel fields), or (None, ())."""
+    from mbs_pendulum.effects.kernel_source import JOINT_STATE, kernel_effects
+
+    for e in kernel_effects(_registry()):
+        if e.kernel_term == JOINT_STATE:
+            return e.name, tuple(c.kernel_field for c in e.kernel_coefficients())
+    return None, ()
+
+
 def _parameter_lines(at: Callable[[str, int | str], str], flags: list[str]) -> list[str]:
     """``effect_parameter_forces``: the joint and link terms' derivatives by their coefficients'
     entries of p and by eps_j, added to the columns of Q (d r / d p, n x p.size), with the
@@ -200,6 +233,9 @@ def effect_module_source() -> str:
                                       for e in kernel_effects(_registry()) if e.context_fields) + "\n}",
         "#: the field whose positive value makes the drive torque a lag state (None: none)",
         f"DRIVE_LAG_FIELD = {_lag_field()!r}",
+        "#: the effect whose term has a state per joint (z_j behind psi, psi_dot[, tau_m]), and its fields",
+        f"JOINT_STATE_EFFECT = {_joint_state_field()[0]!r}",
+        f"JOINT_STATE_FIELDS = {_joint_state_field()[1]!r}",
         "",
         "",
         _NB_CALL,
@@ -222,6 +258,7 @@ def effect_module_source() -> str:
             L += ["                work[wr + j] -= v", "                if j > 0:", "                    work[wr + j - 1] += v"]
         else:
             L += ["                work[wr + j] += v"]
+    L += _joint_state_lines(at, flags, lag)
     if lag is not None:  # the drive applies the state tau_m = x[2n], tau_m' = (M_e - tau_m) / T_lag
         L += [f"    if {lag} > 0.0:", "        me = p[oF]", "        if p[oF + 1] != 0.0:",
               "            me += p[oF + 1] * np.sin(p[oF + 2] * t + p[oF + 3])",

@@ -65,6 +65,7 @@ from ._effect_terms import (
     DRIVE_LAG_FIELD,
     FLAG_EFFECTS,
     INDEX_FIELDS,
+    JOINT_STATE_EFFECT,
     SCALAR_FIELDS,
     bearing_on,
     bearing_torques,
@@ -398,13 +399,15 @@ def force_jacobian(t, x, p, fx, work, Rp, Rw, vec, acc):
 
 #: index of the drive lag's time constant among the scalar fields (-1: no drive lag)
 _LAG_SCALAR = [f[0] for f in SCALAR_FIELDS].index(DRIVE_LAG_FIELD) if DRIVE_LAG_FIELD else -1
+#: the joint-state term's flag among the effects' (-1: none)
+_STATE_FLAG = FLAG_EFFECTS.index(JOINT_STATE_EFFECT) if JOINT_STATE_EFFECT else -1
 
 
 @nb.njit(cache=True, error_model="numpy", no_cfunc_wrapper=True)
 def smooth_effects(p):
     """Whether ``chain_jacobian`` is exact for p: no effect on, or only joint and link terms
-    (a bearing term reads the accelerations and a drive lag adds a state: differenced), and
-    no load (the gas load is not in it)."""
+    (a bearing term reads the accelerations, a drive lag and the joint-state term add states:
+    differenced), and no load (the gas load is not in it)."""
     n = int(p[0])
     oX = base_size_nb(n)
     if p[loads_offset(n)] != 0.0:
@@ -414,6 +417,8 @@ def smooth_effects(p):
     if bearing_on(p, n, oX):
         return False
     if _LAG_SCALAR >= 0 and p[oX + 1 + len(FLAG_EFFECTS) + len(INDEX_FIELDS) * n + _LAG_SCALAR] > 0.0:
+        return False
+    if _STATE_FLAG >= 0 and p[oX + 1 + _STATE_FLAG] != 0.0:
         return False
     return True
 
@@ -463,7 +468,8 @@ class ChainModel:
 
     @property
     def n_state(self) -> int:
-        """2n (+1 with motor lag: the drive torque tau_m [N m] is the last state)."""
+        """2n (+1 with motor lag: the drive torque tau_m [N m]; +n with presliding friction: its
+        deflections z_j [rad], last)."""
         return 2 * self.n_links + self.effects.n_extra_states
 
     def packed(self, tau_const: float = 0.0, piece: tuple[float, Array] | None = None) -> Array:

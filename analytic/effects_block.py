@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._effect_terms import CONTEXT_FIELDS, DRIVE_LAG_FIELD, FLAG_EFFECTS, INDEX_FIELDS, SCALAR_FIELDS
+from ._effect_terms import (CONTEXT_FIELDS, DRIVE_LAG_FIELD, FLAG_EFFECTS, INDEX_FIELDS, JOINT_STATE_EFFECT,
+                            JOINT_STATE_FIELDS, SCALAR_FIELDS)
 from .chain import Array
 
 #: every field of ``Effects``, in packing order: per-index (n values), then scalar
@@ -79,14 +80,23 @@ class Effects:
 
     @property
     def active(self) -> bool:
-        """Whether any effect is on (a non-zero amplitude)."""
-        return any(np.any(np.asarray(getattr(self, k), float) != 0.0) for k in _AMPLITUDES
-                   if getattr(self, k) is not None)
+        """Whether any effect is on (a non-zero amplitude, or the joint-state term given)."""
+        return self.joint_states or any(np.any(np.asarray(getattr(self, k), float) != 0.0) for k in _AMPLITUDES
+                                        if getattr(self, k) is not None)
+
+    @property
+    def joint_states(self) -> bool:
+        """Whether the joint-state term (presliding friction, ``JOINT_STATE_EFFECT``) is given:
+        its states z_1..z_n then run, even where its amplitude is zero (a term being fitted
+        from 'off' keeps the state count of the model)."""
+        return any(self._values.get(f) is not None for f in JOINT_STATE_FIELDS)
 
     @property
     def n_extra_states(self) -> int:
-        """1 with a drive lag (the drive torque tau_m [N m]), else 0."""
-        return 1 if DRIVE_LAG_FIELD is not None and float(getattr(self, DRIVE_LAG_FIELD) or 0.0) > 0 else 0
+        """1 with a drive lag (the drive torque tau_m [N m]), plus n with the joint-state term
+        (z_j [rad]); the order: tau_m, then z_1..z_n."""
+        lag = 1 if DRIVE_LAG_FIELD is not None and float(getattr(self, DRIVE_LAG_FIELD) or 0.0) > 0 else 0
+        return lag + (self.n if self.joint_states else 0)
 
     def packed(self) -> Array:
         """The effects' block of the kernels' parameter vector (computed once)."""
@@ -99,6 +109,8 @@ class Effects:
         # the effects with a non-zero amplitude field (each field's test once: a fit builds
         # the block for every parameter set)
         on = {f[3] for f, v in zip(INDEX_FIELDS, per) if f[2] and np.any(v != 0.0)}
+        if self.joint_states:  # its states run from the moment it is given
+            on.add(JOINT_STATE_EFFECT)
         for effect, names in CONTEXT_FIELDS.items():
             if effect in on and any(getattr(self, name) is None for name in names):
                 raise ValueError(f"{effect.replace('_', ' ')} needs {' and '.join(names)} (a physical chain)")

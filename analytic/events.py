@@ -160,7 +160,7 @@ def integrate_events(
             if status != 0:
                 why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
                 raise EventIntegrationError(f"integration failed at t = {t:.9g}..{b:.6g} s: {why}",
-                                            Trajectory(t_eval[:i_out].copy(), out[:i_out].copy(), nfev), log)
+                                            Trajectory(t_eval[:i_out].copy(), out[:i_out].copy(), nfev, n), log)
             y = np.array(y_new)
             h = h_next
             if kind == 0:
@@ -186,7 +186,7 @@ def integrate_events(
                                           y.copy(), act_minus, tuple(active), support, float(p[i_tau])))
     if t0 == tf:
         out[0] = x0
-    return Trajectory(t_eval, out, nfev), log
+    return Trajectory(t_eval, out, nfev, n), log
 
 
 def _project(ch: _Chain, y: Array, S: list[int]) -> Array:

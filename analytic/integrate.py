@@ -82,15 +82,17 @@ def _segments(cuts, taus, inputs, y0, rtol, atol, t_eval, out, max_steps, C, p, 
 
 @dataclass
 class Trajectory:
-    """Samples of a run: t [s] (n_samples,), x = (psi [rad], psi_dot [rad/s][, extra]) (n_samples, 2n[+k])."""
+    """Samples of a run: t [s] (n_samples,), x = (psi [rad], psi_dot [rad/s][, extra]) (n_samples, 2n[+k]);
+    ``links`` n (None: x.shape[1] // 2, right for k <= 1 extra states)."""
 
     t: Array
     x: Array
     n_fev: int = 0
+    links: int | None = None
 
     @property
     def n_links(self) -> int:
-        return self.x.shape[1] // 2
+        return self.links if self.links is not None else self.x.shape[1] // 2
 
     @property
     def psi(self) -> Array:
@@ -102,17 +104,23 @@ class Trajectory:
 
     @property
     def extra(self) -> Array:
-        """Extra states beyond (psi, psi_dot), e.g. the lagged drive torque [N m]."""
+        """Extra states beyond (psi, psi_dot): the lagged drive torque [N m], the presliding
+        deflections z_j [rad] (``dynamics.ChainModel.n_state``)."""
         return self.x[:, 2 * self.n_links :]
 
 
 def full_state(model: ChainModel, x0: Array, t0: float) -> Array:
     """The model's initial state from x0 at t0 [s]: (psi [rad], psi_dot [rad/s]) of 2n entries
-    extended by a lagged drive's torque in its steady state, tau_m(t0) = M_e(t0) [N m]; any
-    other x0 as it is (a float array)."""
+    extended by a lagged drive's torque in its steady state, tau_m(t0) = M_e(t0) [N m], and the
+    joint-state term's z_j = 0 (relaxed) where x0 stops before them; a full x0 as it is (a
+    float array)."""
     x0 = np.ascontiguousarray(x0, dtype=float)
-    if x0.size == 2 * model.n_links and model.n_state > x0.size:
+    n = model.n_links
+    states = n if model.effects.joint_states else 0
+    if x0.size == 2 * n and model.n_state - states > x0.size:
         x0 = np.append(x0, model.forcing.value(t0))
+    if states and x0.size == model.n_state - states:
+        x0 = np.append(x0, np.zeros(states))
     return x0
 
 
@@ -148,7 +156,7 @@ def integrate(
     if status != 0:
         why = {1: "step size underflow", 2: "non-finite state", 3: "too many steps"}[status]
         raise IntegrationError(f"integration failed at t = {cuts[k]:.6g}..{cuts[k + 1]:.6g} s: {why}",
-                               Trajectory(t_eval[:i_out].copy(), out[:i_out].copy(), nfev))
+                               Trajectory(t_eval[:i_out].copy(), out[:i_out].copy(), nfev, model.n_links))
     if t0 == tf:
         out[0] = x0
-    return Trajectory(t_eval, out, nfev)
+    return Trajectory(t_eval, out, nfev, model.n_links)

@@ -17,8 +17,13 @@ joint_stiffness             joint    M_Rj += k_j (phi_j - phi0_j)
 asymmetric_friction         joint    M_Rj += dT_j |(2/pi) arctan(eps_j w_j)|
 air_drag                    link     tau_i += -kd_i |psi_dot_i| psi_dot_i
 sensor_offset               channel  y_k = psi_k + delta_k
-motor_lag                   drive    tau_m' = (M_e(t) - tau_m) / T_lag
+presliding_friction         joint    z_j' = w_j - |w_j| z_j / delta_j,  M_Rj += (F_j / delta_j) z_j  (a state)
+rotor_inertia               joint    M_{j-1,j} += R_j = J_j r_j (1 - r_j)  (geared motors)
+motor_lag                   drive    tau_m' = (M_e(t) - tau_m) / T_lag (square wave; a filter of recorded torques)
 forcing_asymmetry           drive    M_e = q u + dq |u|
+torque_gain                 drive    tau_j = (1 + dgain_j) tau_rec,j  (recorded torques)
+torque_offset               drive    tau_j = tau_rec,j + o_j  (recorded torques)
+record_zero                 channel  y_k = psi_k + z_{k,record}  (each record's sensor zero)
 ==========================  =======  ================================================
 """
 

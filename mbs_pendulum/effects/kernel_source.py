@@ -28,7 +28,9 @@ from .terms import SOURCE_OPS, Coefficients, Dual, Source, State, dual_ops
 #: the local state's variables a term's derivatives are taken by
 VARIABLES = ("phi", "w", "psi", "psi_dot", "t")
 
-KINDS = TORQUE_KINDS + ("drive_lag",)
+#: a joint torque that reads a state of its own, z_j' = ``state_rate`` (presliding friction)
+JOINT_STATE = "joint_state"
+KINDS = TORQUE_KINDS + ("drive_lag", JOINT_STATE)
 
 
 @dataclass(frozen=True)
@@ -60,13 +62,15 @@ def kernel_effects(registry: dict[str, Effect]) -> list[Effect]:
             raise ValueError(f"effect {e.name}: kernel_term {e.kernel_term!r} is not one of {KINDS}")
     if sum(e.kernel_term == "drive_lag" for e in effects) > 1:
         raise ValueError("the kernels carry one drive-lag state")
+    if sum(e.kernel_term == JOINT_STATE for e in effects) > 1:
+        raise ValueError("the kernels carry one term with joint states")
     return effects
 
 
 def flag_effects(registry: dict[str, Effect]) -> list[str]:
-    """The effects with a joint, link or bearing term, in order: each has a switch in p, so
-    the kernels skip an effect that is off with one test."""
-    return [e.name for e in kernel_effects(registry) if e.kernel_term in TORQUE_KINDS]
+    """The effects with a joint, link, bearing or joint-state term, in order: each has a switch
+    in p, so the kernels skip an effect that is off with one test."""
+    return [e.name for e in kernel_effects(registry) if e.kernel_term in TORQUE_KINDS + (JOINT_STATE,)]
 
 
 def kernel_layout(registry: dict[str, Effect]) -> tuple[list[KernelField], list[KernelField]]:
@@ -169,3 +173,15 @@ def term_parameter_jacobians(registry: dict[str, Effect], state: State, field_at
         d_eps = Source.of(d.grad["__eps__"]).text if "__eps__" in d.grad else "0.0"
         out.append(TermParameterJacobian(e.name, e.kernel_term, derivs, d_eps))
     return out
+
+
+def joint_state_sources(registry: dict[str, Effect], state: State,
+                        field_at: Callable[[str], str]) -> tuple[str, str, str] | None:
+    """(effect, torque, state rate) of the registry's joint-state term as kernel source (the
+    state's name in ``state.z``), or None without one."""
+    for e in kernel_effects(registry):
+        if e.kernel_term == JOINT_STATE:
+            c = Coefficients({k.sym: Source(field_at(k.kernel_field)) for k in e.kernel_coefficients()})
+            return (e.name, Source.of(e.torque(state, c, SOURCE_OPS)).text,
+                    Source.of(e.state_rate(state, c, SOURCE_OPS)).text)
+    return None

@@ -18,8 +18,9 @@ and the same function gives
 
 The local state of a joint j / link i (``State``): relative angle ``phi`` [rad] and velocity
 ``w`` [rad/s] of joint j, absolute angle ``psi`` [rad] and rate ``psi_dot`` [rad/s] of link
-j, the joint's regularisation ``eps`` [s/rad], the time ``t`` [s] and, for a bearing term,
-the magnitude ``load`` [N] of the reaction force in joint j.
+j, the joint's regularisation ``eps`` [s/rad], the time ``t`` [s], for a bearing term the
+magnitude ``load`` [N] of the reaction force in joint j, and for a term with a state of its
+own (``joint_state``) that state ``z``.
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ class State:
     eps: Any
     t: Any = 0.0
     load: Any = None
+    #: the term's own state at the joint (a ``joint_state`` term: presliding friction)
+    z: Any = None
 
 
 class Coefficients:

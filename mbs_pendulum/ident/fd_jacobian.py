@@ -3,7 +3,9 @@
     J[:, i] = (r(z + h_i e_i) - r(z)) / h_i,   h_i = rel_step max(|z_i|, 1) (scaled units)
 
 or a parameter's own absolute ``fd_step``. A run's initial state (block of z) touches only
-that run's rows, so a full Jacobian costs p_model + 2n + 1 simulations of the whole data set.
+that run's rows, so a full Jacobian costs p_model + 2n + 1 simulations of the whole data set;
+a sensor's offset (group "sensor": ``sensor_offset``, ``record_zero``) moves no motion, and
+its column is the offset's own change, without a simulation.
 The path kept beside the sensitivity equations (``sensitivity_jacobian``): for models they do
 not cover, for subsets of columns, and as their check in the tests.
 """
@@ -78,6 +80,12 @@ def fd_jacobian(problem: IdentificationProblem, z: np.ndarray, rel_step: float =
         if i < problem.n_model:
             vp, _ = problem.unpack(zp)
             if not problem._valid(vp):
+                continue
+            if problem.structure.parameter(problem.free_names[i]).group == "sensor":
+                # a sensor's offset moves no motion: its column is d delta / d z, no simulation
+                dense[:, i] = np.concatenate([np.tile(problem.structure.sensor_offset(vp, run.record)
+                                                      - problem.structure.sensor_offset(values, run.record),
+                                                      run.n_samples) for run in problem.runs]) / h
                 continue
             rp = np.concatenate([problem.run_residual(k, vp, x0s[k]) for k in runs])
             dense[:, i] = (rp - r0) / h

@@ -48,6 +48,8 @@ def sensitivity_unsupported(problem: IdentificationProblem) -> str | None:
             return "the drive lag's torque state"
         if kind == "bearing":
             return f"a bearing term ({term.name})"
+        if kind == "joint_state":
+            return f"the states of {term.name}"
     return None
 
 

@@ -144,3 +144,31 @@ def test_rotor_couplings_are_the_mass_matrix_of_the_rotors_kinetic_energy() -> N
 
     lhs = chain_lhs(model, psi[None], x[None, n:], model.rhs(0.0, x)[None, n:])
     assert float(np.max(np.abs(lhs))) < 1e-12
+
+
+def test_presliding_friction_against_an_independent_integration() -> None:
+    """The Dahl element (``effects.presliding_friction``) in the compiled kernels against the
+    same equations written here and integrated by scipy: one link, a sine torque, from rest
+    (z relaxed), through reversals; and its saturation at delta sign(w)."""
+    from analytic import LumpedChain
+    from analytic.dynamics import Effects
+
+    B, Mg, F, delta, c = 0.05, 1.5, 0.06, 2e-3, 1e-3
+    t = np.linspace(0.0, 3.0, 1501)
+    tau = 0.4 * np.sin(4.0 * t)[:, None]
+    model = ChainModel(LumpedChain(np.array([[B]]), [Mg]), JointResistance([0.0], [100.0], [c]),
+                       JointTorqueInput.from_record(t, tau),
+                       Effects(1, presliding_torque_nm=[F], presliding_deflection_rad=[delta]))
+    assert model.n_state == 3
+    ours = integrate(model, np.array([0.1, 0.0]), t, rtol=1e-12, atol=1e-14)
+
+    def rhs(s: float, y: np.ndarray) -> np.ndarray:
+        psi, w, z = y
+        u = np.interp(s, t, tau[:, 0])
+        return np.array([w, (u - Mg * np.sin(psi) - c * w - F / delta * z) / B, w - abs(w) * z / delta])
+
+    ref = solve_ivp(rhs, (0.0, 3.0), [0.1, 0.0, 0.0], method="LSODA", t_eval=t, rtol=1e-11, atol=1e-13,
+                    max_step=2e-3)
+    np.testing.assert_allclose(ours.x, ref.y.T, rtol=0, atol=2e-7)
+    z = ours.x[:, 2]
+    assert np.max(np.abs(z)) <= delta * (1 + 1e-9) and np.max(np.abs(z)) > 0.9 * delta  # saturates at delta

@@ -54,6 +54,22 @@ def test_exudyn_follows_the_closed_form_under_recorded_joint_torques(n: int, int
     assert float(np.max(np.abs(ref - ref[0]))) > 0.05  # the torques move the chain
 
 
+def test_exudyn_carries_the_presliding_states() -> None:
+    """Presliding friction's states as Exudyn ODE1 coordinates (``engines.exudyn.presliding``):
+    the angles follow the closed form (measured 1.9e-9 rad, the term's own effect 0.12 rad)."""
+    model, t = torque_model(2, 22, rotor=False)
+    eff = Effects(2, presliding_torque_nm=[0.05, 0.03], presliding_deflection_rad=[2e-3, 1e-3])
+    model = ChainModel(model.lumped, model.resistance, model.forcing, eff)
+    x0 = np.array([0.2, -0.3, 0.0, 0.0])
+    t_eval = t[t <= 0.8]
+    ref = integrate(model, x0, t_eval, **REF_TOL)
+    plain = integrate(ChainModel(model.lumped, model.resistance, model.forcing), x0, t_eval, **REF_TOL).psi
+    chain = ExudynChain(model, rtol=1e-10)
+    err = float(np.max(np.abs(chain.simulate(x0, t_eval).psi - ref.psi)))
+    assert err < 1e-7, err
+    assert float(np.max(np.abs(ref.psi - plain))) > 1e-2
+
+
 def test_exudyn_rhs_and_set_model_carry_the_input_and_the_couplings() -> None:
     """``rhs`` at a state inside a piece equals the closed form's; set_model to a model without
     couplings rebuilds the engine without the rotor's mass matrix, and back."""

@@ -75,6 +75,19 @@ CASES = {
 }
 
 
+PRESLIDING = ({"presliding_friction": {"torque_nm": [0.08, 0.05], "deflection_rad": [3e-3, 2e-3]}},
+              [{"name": "presliding_friction", "joint": 1}, {"name": "presliding_friction", "joint": 2}])
+
+
+@pytest.mark.slow  # forward differences: the Dahl states are not in the variational equations (~3 min)
+def test_presliding_friction_is_named(tmp_path: Path) -> None:
+    effects, expected = PRESLIDING
+    res = run(rig(tmp_path, effects))
+    assert res.verdict == "effect_found", (res.verdict, [t.label() for t in res.partial])
+    assert any(e in [t.to_json() for t in res.accepted] for e in expected)
+    assert res.final.fcr <= FLOOR_FACTOR * res.floor_with_unknowns < res.base.fcr / 1.5
+
+
 @pytest.mark.parametrize("case", list(CASES))
 def test_a_motor_rig_effect_is_named(case: str, tmp_path: Path) -> None:
     effects, expected = CASES[case]

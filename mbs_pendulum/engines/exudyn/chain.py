@@ -53,6 +53,7 @@ from .kinematics import (
     relative_from_absolute,
 )
 from .output import SegmentRecord, sample_segment, with_partial
+from .presliding import add_state_items, state_reader
 from .python_forces import python_effect_force_function, python_force_function
 from .step_hook import StepHook
 from .symbolic_forces import SymbolicForce
@@ -142,6 +143,11 @@ class ExudynChain:
         self._active_symbolic: SymbolicForce | None = None  # the effect SymbolicForce in use
         self._installed: tuple[str, ...] | None = None
         self.symbolic = False
+        self._z_node = None  # the presliding friction's states z (ODE1 coordinates, ``presliding``)
+        self._z_reader = None
+        if model.effects is not None and model.effects.joint_states:
+            self._z_node, _ = add_state_items(mbs, self._node, n, lambda: self._effects)
+            self._z_reader = state_reader(mbs, self._z_node)
         if effects is not None:
             self._install_effect_force(effects)
         else:
@@ -199,7 +205,9 @@ class ExudynChain:
         rebuild of the system).
         """
         effects = EffectParameters.from_model(model)
-        if model.n_links != self.n_links or (model.coupling_kgm2 is None) != (self._rotor is None):
+        states = model.effects is not None and model.effects.joint_states
+        if (model.n_links != self.n_links or (model.coupling_kgm2 is None) != (self._rotor is None)
+                or states != (self._z_node is not None)):
             self._build(model, physical)
             return
         if self._rotor is not None:
@@ -251,7 +259,7 @@ class ExudynChain:
         else:
             self._effects.assign(effects)
         e = self._effects
-        key: Any = e.signature if (self._want_symbolic and not e.load and not e.gas_table) else "python"
+        key: Any = e.signature if (self._want_symbolic and not e.load and not e.gas_table and not e.states) else "python"
         fn = self._effect_forces.get(key)
         if fn is None and key != "python":
             try:
@@ -261,7 +269,7 @@ class ExudynChain:
                 key = "python"
                 fn = self._effect_forces.get(key)
         if fn is None:
-            fn = python_effect_force_function(self._force, e, self._tree)
+            fn = python_effect_force_function(self._force, e, self._tree, self._z_reader)
         self._effect_forces[key] = fn
         if isinstance(fn, SymbolicForce):
             fn.update(self._force, e)
@@ -310,7 +318,8 @@ class ExudynChain:
         solver = self._solver
         solver.ComputeMassMatrix(self.mbs)
         solver.ComputeODE2RHS(self.mbs)
-        return np.linalg.solve(np.asarray(solver.GetSystemMassMatrix()), np.asarray(solver.GetSystemResidual()))
+        M = np.asarray(solver.GetSystemMassMatrix())
+        return np.linalg.solve(M, np.asarray(solver.GetSystemResidual())[:M.shape[0]])  # ODE2 first, then ODE1
 
     def _set_segment(self, a: float, b: float, tau: float, h0: float, piece: Array | None = None) -> None:
         """Solver span [a, b] [s], jointForceVector (tau, 0, ...) [N m], first step h0 [s]; with
@@ -432,6 +441,8 @@ class ExudynChain:
         cuts = np.concatenate([[t0], forcing.switch_times(t0, tf), [tf]])
         inputs = forcing.input_pieces(cuts, n)
         self._set_initial_state(relative_from_absolute(x0[:n]), relative_from_absolute(x0[n:2 * n]))
+        if self._z_node is not None:  # the presliding states: relaxed, as analytic starts them
+            self.mbs.systemData.SetODE1Coordinates([0.0] * n, configuration=exu.ConfigurationType.Initial)
         tau_m = float(x0[2 * n]) if lag else 0.0
         h0, n_fev = 1e-4, 0
         for k, (a, b) in enumerate(zip(cuts[:-1], cuts[1:])):
@@ -480,6 +491,9 @@ class ExudynChain:
         if not (np.all(np.isfinite(q_end)) and np.all(np.isfinite(q_t_end))):
             raise IntegrationError(f"Exudyn: non-finite state at t = {b:.6g} s")
         self._set_initial_state(q_end, q_t_end)
+        if self._z_node is not None:
+            z_end = list(self.mbs.systemData.GetODE1Coordinates())
+            self.mbs.systemData.SetODE1Coordinates(z_end, configuration=exu.ConfigurationType.Initial)
 
 
 def _rotor_mass(model: ChainModel) -> Array:

@@ -94,6 +94,7 @@ from analytic.dynamics import Effects
 
 from ...effects import REGISTRY
 from ...effects.base import TORQUE_KINDS, Effect
+from ...effects.kernel_source import JOINT_STATE
 from ...effects.terms import Coefficients
 from .gas_symbolic import gas_values, is_table
 
@@ -215,7 +216,9 @@ class EffectParameters:
             e.packed()  # analytic's validation (load friction needs tail masses and lengths)
         terms = []
         for effect in REGISTRY.values():
-            if effect.kernel_term not in TORQUE_KINDS:
+            if effect.kernel_term not in TORQUE_KINDS + (JOINT_STATE,):
+                continue
+            if effect.kernel_term == JOINT_STATE and not e.joint_states:
                 continue
             coef = effect.kernel_coefficients()
             vals = {c.sym: e.vector(c.kernel_field) for c in coef}
@@ -223,7 +226,7 @@ class EffectParameters:
             for c in coef:
                 if c.amplitude:
                     on |= vals[c.sym] != 0.0
-            if not on.any():
+            if not on.any() and effect.kernel_term != JOINT_STATE:  # a joint-state term runs while given
                 continue
             for c in coef:
                 if not c.amplitude:
@@ -242,6 +245,12 @@ class EffectParameters:
     @property
     def lag(self) -> bool:
         return self.lag_s > 0.0
+
+    @property
+    def states(self) -> bool:
+        """The joint-state term (presliding friction) is in: its states are ODE1 coordinates and
+        its torque a term of the Python user function (``presliding``)."""
+        return any(t.kind == JOINT_STATE for t in self.terms)
 
     @property
     def signature(self) -> tuple[str, ...]:

@@ -41,11 +41,13 @@ def _add_input_slope(p: ForceParameters, t: float, out: list[float]) -> None:
             out[j] += b * dt
 
 
-def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: Any) -> Callable[..., list[float]]:
+def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: Any,
+                                 states: Callable[[], Any] | None = None) -> Callable[..., list[float]]:
     """Python ``forceUserFunction`` with the model effects (module docstring); reads p and e
     at every call. With load friction it asks the engine (``mbs.ComputeItem`` on ``tree``)
     for M(q) and the LHS at the current stage state; the nested user-function call made by
-    ODE2LHS returns Q0, the force without the load term."""
+    ODE2LHS returns Q0, the force without the load term. ``states()``: the joint-state term's
+    z (n,) at the current stage (``presliding``), for its torque."""
     atan, sin, cos, sqrt = math.atan, math.sin, math.cos, math.sqrt
     mass_matrix, lhs = exu.ComputeItemType.MassMatrix, exu.ComputeItemType.ODE2LHS
     solve = np.linalg.solve
@@ -59,14 +61,16 @@ def python_effect_force_function(p: ForceParameters, e: EffectParameters, tree: 
         out = [-(T[j] * TWO_OVER_PI * atan(eps[j] * w) + c[j] * w) for j, w in enumerate(q_t)]
         tau = [0.0] * n
         psi = pd = 0.0
+        z = states() if states is not None else None
         for j in range(n):
             psi += q[j]
             pd += q_t[j]
-            s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=eps[j], t=t)
+            s = State(phi=q[j], w=q_t[j], psi=psi, psi_dot=pd, eps=eps[j], t=t,
+                      z=None if z is None else float(z[j]))
             for term in e.terms:
                 if term.kind != "bearing" and term.on_at[j]:
                     v = term.effect.torque(s, term.at[j], MATH_OPS)
-                    if term.kind == "joint":
+                    if term.kind in ("joint", "joint_state"):
                         out[j] -= v
                     else:
                         tau[j] += v
